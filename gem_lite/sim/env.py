@@ -1,0 +1,222 @@
+"""The pybullet tabletop: one DIRECT-mode physics client, the arm, a task, and the cameras.
+
+Usage::
+
+    with Environment() as env:
+        obs, info = env.reset("put-block-in-bowl-seen-colors", seed=0, split="train")
+        obs, reward, done, info = env.step(action)
+
+Everything random in an episode is drawn from one ``np.random.Generator`` seeded by ``reset``'s
+seed (camera noise from a second one derived from it), so the same seed gives the same scene,
+instruction, oracle demo and observations. No global random state is read.
+"""
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pybullet as p
+
+from ..perception.cameras import FAST_SIZE, realsense_rig
+from ..perception.geometry import DEFAULT_GRID, TASK_BOUNDS, Grid
+from ..perception.observation import Observation, TopDown
+from .assets import add_ground_and_workspace
+from .camera import oracle_camera, render
+from .colors import SPLITS
+from .primitives import Action, PickPlaceConfig, pick_place
+from .robot import UR5Suction
+from .tasks import Task, make_task
+
+TASK_GRID = Grid(bounds=tuple(map(tuple, TASK_BOUNDS)))
+"""The oracle's grid: task bounds (z up to 0.3 m), same 320 x 160 cells as the agent grid."""
+
+
+class SceneError(RuntimeError):
+    """A scene could not be built (e.g. no free space for an object)."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """image_size: (H, W) of each camera view; (240, 320) is fast, (480, 640) the benchmark's.
+    noise: camera noise. hz: physics rate (the benchmark collects and evaluates at 480 Hz).
+    settle_max_steps: cap of the settle loop (the benchmark has none). settle_speed: m/s below
+    which every movable object counts as at rest. frame_every: physics steps between frame
+    callbacks (for recording replays). grid: the agent's top-down grid."""
+
+    image_size: tuple[int, int] = FAST_SIZE
+    noise: bool = False
+    hz: int = 480
+    settle_max_steps: int = 2400
+    settle_speed: float = 0.005
+    frame_every: int = 10
+    spawn_tries: int = 200
+    grid: Grid = DEFAULT_GRID
+    primitive: PickPlaceConfig = field(default_factory=PickPlaceConfig)
+
+
+class Environment:
+    """A tabletop episode runner (gym-like ``reset``/``step``), closed with ``close()`` or ``with``."""
+
+    def __init__(self, config: EnvConfig = EnvConfig()):
+        self.config = config
+        self.client = p.connect(p.DIRECT)
+        self._finalizer = weakref.finalize(self, _disconnect, self.client)
+        self.cameras = realsense_rig(config.image_size, config.noise)
+        self.frame_callbacks: list[Callable[[], None]] = []
+        self.task: Task | None = None
+        self.robot: UR5Suction | None = None
+        self.sim_steps = 0
+
+    # ----- lifecycle -------------------------------------------------------------------------
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        self._finalizer()
+
+    def __enter__(self) -> "Environment":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ----- episode ---------------------------------------------------------------------------
+    def reset(self, task: str | Task, seed: int, split: str = "train") -> tuple[Observation, dict]:
+        """Rebuild the world and the task's scene for ``seed``; returns the first observation and info."""
+        if split not in SPLITS:
+            raise ValueError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
+        if not self._finalizer.alive:
+            raise RuntimeError("this Environment is closed; create a new one")
+        self.task = make_task(task) if isinstance(task, str) else task
+        self.seed, self.split = int(seed), split
+        self.rng = np.random.default_rng(self.seed)
+        self.noise_rng = np.random.default_rng([self.seed, 1])
+        p.resetSimulation(physicsClientId=self.client)
+        p.setGravity(0, 0, -9.8, physicsClientId=self.client)
+        p.setTimeStep(1.0 / self.config.hz, physicsClientId=self.client)
+        self.ground, self.workspace = add_ground_and_workspace(self.client)
+        self.robot = UR5Suction(self.client)
+        self.objects: dict[int, float] = {}  # body id -> footprint radius (m), for free-space checks
+        self.movable: set[int] = set()
+        self.steps, self.sim_steps, self.failure = 0, 0, None
+        self.task.reset(self, self.rng, split)
+        self.settled = self.settle()
+        return self.render(), self.info()
+
+    def step(self, action: Action) -> tuple[Observation, float, bool, dict]:
+        """Execute one pick-and-place; returns (observation, reward, done, info).
+
+        A bad or unreachable action fails that step (reward 0, reason in ``info['failure']``) and
+        the episode goes on; an exhausted motion budget ends the episode, as in the benchmark.
+        """
+        if self.task is None:
+            raise RuntimeError("call reset() before step()")
+        if self.done:
+            raise RuntimeError("the episode is over (done is True); call reset() for a new one")
+        self.failure = self._check_action(action) or pick_place(self, action, self.config.primitive)
+        self.settled = self.settle()
+        reward = self.task.reward(self)
+        self.steps += 1
+        return self.render(), reward, self.done, self.info()
+
+    @property
+    def done(self) -> bool:
+        budget_out = self.failure is not None and self.failure.startswith("motion step budget")
+        return self.task.done() or self.steps >= self.task.max_steps or budget_out
+
+    def info(self) -> dict:
+        """Per-step facts: instruction, progress, the bodies the current goal names (ground truth for
+        relevancy metrics), object poses, and why the last step failed (None if it did not)."""
+        goal = self.task.goals[0] if self.task.goals else None
+        poses = {}
+        for body in self.objects:
+            pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
+            poses[body] = {"position": [float(v) for v in pos], "quat_xyzw": [float(v) for v in quat]}
+        return {
+            "task": self.task.full_name, "seed": self.seed, "split": self.split, "step": self.steps,
+            "max_steps": self.task.max_steps, "instruction": self.task.instruction,
+            "total_reward": self.task.total_reward,
+            "pick_bodies": list(goal.objects) if goal else [],
+            "place_bodies": list(goal.target_bodies) if goal else [],
+            "objects": poses, "failure": self.failure, "settled": self.settled,
+        }
+
+    # ----- scene building (used by tasks) ----------------------------------------------------
+    def register(self, body: int, radius: float, movable: bool) -> None:
+        """Track a task object whose footprint fits in a circle of ``radius`` m around its origin;
+        ``movable`` ones can be suctioned and are waited on when settling."""
+        self.objects[body] = radius
+        if movable:
+            self.movable.add(body)
+            # Resting bodies may sleep (contacts wake them): a resting movable bowl is a compound of
+            # 17 shapes and costs 0.15 ms per physics step awake, nearly nothing asleep.
+            p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
+                             physicsClientId=self.client)
+
+    def random_pose(self, footprint: float, rng: np.random.Generator) -> tuple[tuple[float, float], float]:
+        """A free (x, y) for an object whose square footprint has side ``footprint`` m, and a yaw in
+        [0, 2 pi). As in the benchmark, the object's circumscribed square (any yaw) must not overlap
+        what is already there; here free space is computed analytically from the registered
+        objects' radii (the benchmark renders an oracle view per draw, 0.4 s each). Raises
+        SceneError after ``spawn_tries`` draws."""
+        radius = footprint / np.sqrt(2)  # half the diagonal: clear for every yaw
+        b = TASK_BOUNDS
+        for _ in range(self.config.spawn_tries):
+            xy = rng.uniform(b[:2, 0] + radius, b[:2, 1] - radius)
+            yaw = float(rng.uniform(0, 2 * np.pi))
+            if all(np.linalg.norm(xy - self._xy(o)) >= radius + r for o, r in self.objects.items()):
+                return (float(xy[0]), float(xy[1])), yaw
+        raise SceneError(f"no free space for a {footprint:.3f} m object after {self.config.spawn_tries} "
+                         f"draws (task {self.task.full_name}, seed {self.seed}); try another seed")
+
+    def _xy(self, body: int) -> np.ndarray:
+        return np.array(p.getBasePositionAndOrientation(body, physicsClientId=self.client)[0][:2])
+
+    # ----- physics ---------------------------------------------------------------------------
+    def step_simulation(self) -> None:
+        """One physics step; every ``frame_every`` steps the frame callbacks run (replay recording)."""
+        p.stepSimulation(physicsClientId=self.client)
+        self.sim_steps += 1
+        if self.frame_callbacks and self.sim_steps % self.config.frame_every == 0:
+            for callback in self.frame_callbacks:
+                callback()
+
+    def settle(self) -> bool:
+        """Step until every movable object is at rest; False if ``settle_max_steps`` ran out first."""
+        for _ in range(self.config.settle_max_steps):
+            self.step_simulation()
+            speeds = [np.linalg.norm(p.getBaseVelocity(b, physicsClientId=self.client)[0]) for b in self.movable]
+            if not speeds or max(speeds) < self.config.settle_speed:
+                for b in self.movable - {self.robot.held}:  # at rest: sleep now, not after Bullet's 2 s
+                    p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=self.client)
+                return True
+        return False
+
+    def _check_action(self, action: Action) -> str | None:
+        b = TASK_BOUNDS
+        for name, pose in (("pick", action.pick), ("place", action.place)):
+            pos = np.asarray(pose.position, float)
+            if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not np.isfinite(pose.yaw):
+                return f"{name} pose {pose} is not a finite (x, y, z) and yaw"
+            if not (b[0, 0] <= pos[0] <= b[0, 1] and b[1, 0] <= pos[1] <= b[1, 1] and -0.05 <= pos[2] <= b[2, 1]):
+                return (f"{name} position {np.round(pos, 3).tolist()} is outside the workspace "
+                        f"x in {b[0].tolist()}, y in {b[1].tolist()}, z in [-0.05, {b[2, 1]}]")
+        return None
+
+    # ----- sensing ---------------------------------------------------------------------------
+    def render(self) -> Observation:
+        """The three agent views and their fused top-down maps."""
+        views = tuple(render(self.client, cam, self.noise_rng) for cam in self.cameras)
+        return Observation.from_views(views, self.config.grid)
+
+    def oracle_top_down(self) -> TopDown:
+        """Noise-free orthographic maps over the task bounds (what the scripted oracle looks at),
+        rendered with the arm swung out of the way so it hides nothing."""
+        with self.robot.out_of_view():
+            view = render(self.client, oracle_camera(TASK_GRID))
+        return Observation.from_views((view,), TASK_GRID).top_down
+
+
+def _disconnect(client: int) -> None:
+    if p.isConnected(client):
+        p.disconnect(physicsClientId=client)

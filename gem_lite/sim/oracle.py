@@ -1,0 +1,73 @@
+"""The scripted expert, generic over tasks: it reads only the current goal record.
+
+Benchmark rules: take the first goal; unless ``replace``, objects already at a target (and those
+targets) are set aside; visit the remaining objects farthest-from-target first and pick the first
+one visible in the oracle's top-down segmentation. Pick at a pixel drawn uniformly from the
+object's visible mask, at the height of the oracle heightmap there, tool yaw 0. Place so that the
+object lands exactly on its nearest allowed target with the grasp offset preserved:
+place = target * (object^-1 * pick), with the object's orientation reduced to yaw.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..perception.geometry import wrap_angle
+from .primitives import Action, Pose
+
+
+class OracleFailure(RuntimeError):
+    """The oracle cannot act (no goal left, or no goal object is visible)."""
+
+
+def _rot(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def oracle_action(env, rng: np.random.Generator | None = None) -> Action:
+    """The expert's next pick-and-place for ``env``'s current goal; raises OracleFailure."""
+    task = env.task
+    rng = env.rng if rng is None else rng
+    if not task.goals:
+        raise OracleFailure("no goal left: the episode is complete")
+    goal = task.goals[0]
+    matches = goal.matches.copy()
+    n_obj, n_targ = matches.shape
+    if not goal.replace:  # an object already on a target keeps it; nobody else may use it
+        for i in range(n_obj):
+            for j in range(n_targ):
+                if matches[i, j] and task.is_match(env, goal, i, goal.targets[j]):
+                    matches[i, :] = False
+                    matches[:, j] = False
+                    break
+
+    poses = [task.object_pose(env, body) for body in goal.objects]
+    nearest, dist = [], []
+    for i, (pos, _) in enumerate(poses):
+        allowed = np.flatnonzero(matches[i])
+        d = [np.linalg.norm(pos[:2] - np.asarray(goal.targets[j].position[:2])) for j in allowed]
+        nearest.append(allowed[int(np.argmin(d))] if len(d) else -1)
+        dist.append(min(d) if len(d) else 0.0)
+
+    top = env.oracle_top_down()
+    for i in np.argsort(dist)[::-1]:  # farthest first
+        if dist[i] == 0.0:
+            continue
+        rows, cols = np.nonzero(top.segmentation == goal.objects[i])
+        if len(rows) == 0:
+            continue
+        k = int(rng.integers(len(rows)))
+        pick_xyz = top.grid.pix_to_xyz(rows[k], cols[k], top.heightmap)
+        return Action(Pose(tuple(pick_xyz), 0.0), _place_pose(pick_xyz, poses[i], goal.targets[nearest[i]],
+                                                               goal.rotations))
+    raise OracleFailure(f"no object of the goal is visible or unplaced (task {task.full_name}, seed {env.seed})")
+
+
+def _place_pose(pick_xyz: np.ndarray, obj_pose, target, rotations: bool) -> Pose:
+    """Tool pose that carries the object from ``obj_pose`` (pos, yaw) onto ``target`` (yaw 0 grasp)."""
+    obj_pos, obj_yaw = obj_pose
+    offset = _rot(-obj_yaw) @ (pick_xyz[:2] - obj_pos[:2])  # pick point in the object frame
+    place_xy = np.asarray(target.position[:2]) + _rot(target.yaw) @ offset
+    place_z = target.position[2] + (pick_xyz[2] - obj_pos[2])
+    yaw = float(wrap_angle(target.yaw - obj_yaw)) if rotations else 0.0
+    return Pose((float(place_xy[0]), float(place_xy[1]), float(place_z)), yaw)

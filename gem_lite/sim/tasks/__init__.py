@@ -1,0 +1,31 @@
+"""The task registry: CLI name -> task class. A new task is one small module plus one line here."""
+from __future__ import annotations
+
+from .put_block_in_bowl import PutBlockInBowl
+from .task import Goal, Target, Task
+
+TASKS: dict[str, type[Task]] = {
+    PutBlockInBowl.name: PutBlockInBowl,
+}
+
+
+def task_names() -> list[str]:
+    """Every registered task with its variants, e.g. 'put-block-in-bowl-seen-colors'."""
+    return [f"{name}-{v}" if v else name for name, cls in TASKS.items() for v in (cls.variants or (None,))]
+
+
+def make_task(full_name: str) -> Task:
+    """'put-block-in-bowl-unseen-colors' -> a fresh task instance; unknown names list the valid ones."""
+    for name, cls in TASKS.items():
+        if full_name == name and not cls.variants:
+            return cls()
+        if full_name.startswith(name + "-") and cls.variants:
+            variant = full_name[len(name) + 1:]
+            if variant in cls.variants:
+                return cls(variant=variant)
+            raise ValueError(f"unknown variant {variant!r} of task {name!r}; valid variants: "
+                             f"{', '.join(cls.variants)}")
+    raise ValueError(f"unknown task {full_name!r}; valid tasks: {', '.join(task_names())}")
+
+
+__all__ = ["TASKS", "Goal", "Target", "Task", "make_task", "task_names"]

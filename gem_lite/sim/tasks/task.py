@@ -1,0 +1,138 @@
+"""The task base class: goals, partial-credit reward and done, shared by every task.
+
+A task module only builds its scene and its goals in ``reset`` (Ravens' pattern); reward, done
+and the scripted oracle (``gem_lite.sim.oracle``) are driven by the ``Goal`` records, so a new
+task gets demonstrations for free.
+
+Reward (benchmark rules): goals are consumed in order. For the current goal, each object scores
+``max_reward / n_objects`` when it matches any allowed target (xy distance < ``pos_eps`` and, if its
+symmetry is > 0, yaw error modulo the symmetry < ``rot_eps``; z is never checked). The step reward
+is the change of cumulative progress; a goal is complete when its score is within 0.01 of its
+``max_reward``, and the episode is done when no goal remains or the total exceeds 0.99.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+import pybullet as p
+
+from ...perception.geometry import quat_to_yaw
+
+
+@dataclass(frozen=True)
+class Target:
+    """A target pose: position (3,) metres, world frame, and yaw (rad)."""
+
+    position: tuple[float, float, float]
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class Goal:
+    """One (sub-)goal of a task.
+
+    objects: body ids that must reach a target. symmetries: per object, the rotational symmetry
+    in rad (0 = rotation ignored). targets: allowed poses. matches: (n_objects, n_targets) bool,
+    which object may go to which target. replace: several objects may share a target (else the
+    oracle treats a matched target as taken). rotations: the place yaw matters for the oracle.
+    target_bodies: bodies that make up the targets (e.g. the bowls), the ground truth of what the
+    place phrase names. instruction: the language goal shown while this goal is current.
+    """
+
+    objects: tuple[int, ...]
+    symmetries: tuple[float, ...]
+    targets: tuple[Target, ...]
+    matches: np.ndarray
+    instruction: str
+    target_bodies: tuple[int, ...] = ()
+    replace: bool = False
+    rotations: bool = True
+    max_reward: float = 1.0
+    metric: str = "pose"
+
+    def __post_init__(self):
+        if self.matches.shape != (len(self.objects), len(self.targets)):
+            raise ValueError(f"matches must be (n_objects, n_targets) = {(len(self.objects), len(self.targets))}, "
+                             f"got {self.matches.shape}")
+        if self.metric != "pose":
+            raise ValueError(f"unknown goal metric {self.metric!r}; supported: 'pose'")
+
+
+@dataclass
+class Task:
+    """Base class. Subclasses set the class attributes and implement ``build(env, rng, split)``.
+
+    name: registry name without the variant. variant: e.g. 'seen-colors'. Mutable state (goals,
+    progress) lives on the instance and is rebuilt by every ``reset``.
+    """
+
+    variant: str | None = None
+    name: ClassVar[str] = "task"
+    variants: ClassVar[tuple[str, ...]] = ()
+    pos_eps: ClassVar[float] = 0.01  # m, benchmark default
+    rot_eps: ClassVar[float] = float(np.deg2rad(15))
+    completion: ClassVar[str] = "task completed."
+
+    goals: list[Goal] = field(default_factory=list, init=False)
+    max_steps: int = field(default=1, init=False)
+    progress: float = field(default=0.0, init=False)
+    total_reward: float = field(default=0.0, init=False)
+
+    @property
+    def full_name(self) -> str:
+        return f"{self.name}-{self.variant}" if self.variant else self.name
+
+    def reset(self, env, rng: np.random.Generator, split: str) -> None:
+        """Build the scene in ``env`` and the goals; called by ``Environment.reset``."""
+        self.goals, self.progress, self.total_reward = [], 0.0, 0.0
+        self.build(env, rng, split)
+
+    def build(self, env, rng: np.random.Generator, split: str) -> None:
+        raise NotImplementedError(f"{type(self).__name__} must implement build(env, rng, split)")
+
+    # ----- language --------------------------------------------------------------------------
+    @property
+    def instruction(self) -> str:
+        """The current language goal, or the completion sentence once every goal is done."""
+        return self.goals[0].instruction if self.goals else self.completion
+
+    # ----- reward ----------------------------------------------------------------------------
+    def object_pose(self, env, body: int) -> tuple[np.ndarray, float]:
+        pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=env.client)
+        return np.array(pos), quat_to_yaw(quat)
+
+    def is_match(self, env, goal: Goal, i: int, target: Target) -> bool:
+        """Object i of ``goal`` is at ``target``: xy within pos_eps, yaw within rot_eps mod symmetry."""
+        pos, yaw = self.object_pose(env, goal.objects[i])
+        if np.linalg.norm(pos[:2] - np.asarray(target.position[:2])) >= self.pos_eps:
+            return False
+        sym = goal.symmetries[i]
+        if sym > 0:
+            err = np.mod(yaw - target.yaw, sym)
+            if min(err, sym - err) >= self.rot_eps:
+                return False
+        return True
+
+    def goal_score(self, env, goal: Goal) -> float:
+        """Partial credit of ``goal`` now: max_reward times the fraction of objects at an allowed target."""
+        matched = sum(any(goal.matches[i, j] and self.is_match(env, goal, i, t) for j, t in enumerate(goal.targets))
+                      for i in range(len(goal.objects)))
+        return goal.max_reward * matched / len(goal.objects)
+
+    def reward(self, env) -> float:
+        """Delta of cumulative progress since the last call (the benchmark's step reward)."""
+        if not self.goals:
+            return 0.0
+        goal = self.goals[0]
+        score = self.goal_score(env, goal)
+        reward = self.progress + score - self.total_reward
+        self.total_reward = self.progress + score
+        if abs(goal.max_reward - score) < 0.01:  # goal complete: move on to the next one
+            self.progress += goal.max_reward
+            self.goals.pop(0)
+        return reward
+
+    def done(self) -> bool:
+        return not self.goals or self.total_reward > 0.99

@@ -1,0 +1,169 @@
+"""The simulator: oracle success, determinism, observations, colour splits, bad input, leaks."""
+import numpy as np
+import pybullet as p
+import pytest
+
+from gem_lite.sim import Action, Environment, Pose, evaluate, make_task, task_names
+from gem_lite.sim.colors import COLORS, EVAL_COLORS, TRAIN_COLORS
+from gem_lite.sim.env import SceneError
+from gem_lite.sim.oracle import oracle_action
+from gem_lite.sim.rollout import Oracle, run_episode
+
+VARIANTS = ["put-block-in-bowl-seen-colors", "put-block-in-bowl-unseen-colors"]
+
+
+def color_name(env, body):
+    rgb = np.array(p.getVisualShapeData(body, physicsClientId=env.client)[0][7][:3]) * 255
+    return min(COLORS, key=lambda c: np.abs(np.array(COLORS[c]) - rgb).sum())
+
+
+@pytest.mark.parametrize("task", VARIANTS)
+def test_oracle_scores_at_least_99_on_20_test_seeds(env, task):
+    result = evaluate(None, task, "test", 20, env=env, progress=False)
+    assert result.seeds[0] == 10001 and result.seeds[-1] == 10039
+    assert result.score >= 99, result.records
+
+
+def test_same_seed_same_scene_demo_and_observation(env):
+    def run():
+        record = run_episode(env, Oracle(env), VARIANTS[1], 10007, "test", keep_observations=True)
+        return record
+    a, b = run(), run()
+    assert [i["instruction"] for i in a.infos] == [i["instruction"] for i in b.infos]
+    assert a.infos[0]["objects"] == b.infos[0]["objects"]
+    assert [x.to_dict() for x in a.actions] == [x.to_dict() for x in b.actions]
+    for oa, ob in zip(a.observations, b.observations):
+        assert np.array_equal(oa.top_down.colormap, ob.top_down.colormap)
+        assert all(np.array_equal(va.depth, vb.depth) for va, vb in zip(oa.views, ob.views))
+    other = run_episode(env, Oracle(env), VARIANTS[1], 10009, "test")
+    assert other.infos[0]["objects"] != a.infos[0]["objects"]
+
+
+def test_fused_heightmap_matches_known_heights(env):
+    obs, info = env.reset(VARIANTS[0], 10001, "test")
+    top = obs.top_down
+    for block in info["pick_bodies"]:  # 4 cm blocks: top face at 0.04 m
+        pos = np.array(info["objects"][block]["position"])
+        u, v = top.grid.xy_to_pix(pos[0], pos[1])
+        assert abs(top.heightmap[u, v] - 0.04) < 0.001
+        assert top.segmentation[u, v] == block
+    for bowl in info["place_bodies"]:  # bowls: floor near 0, rim at 0.035 m, 6 cm from the centre
+        pos = np.array(info["objects"][bowl]["position"])
+        u, v = top.grid.xy_to_pix(pos[0], pos[1])
+        assert top.heightmap[u, v] < 0.006
+        rim = top.heightmap[(top.segmentation == bowl)].max()
+        assert abs(rim - 0.035) < 0.002
+    empty = top.segmentation == env.workspace
+    assert empty.mean() > 0.5 and np.abs(top.heightmap[empty] - 0.0005).max() < 0.001
+    assert (top.colormap.sum(-1) > 0).mean() > 0.999  # the three views cover the whole grid
+
+
+def test_views_back_project_onto_true_object_positions(env):
+    obs, info = env.reset(VARIANTS[0], 10003, "test")
+    block = info["pick_bodies"][0]
+    true = np.array(info["objects"][block]["position"])
+    for view in obs.views:
+        pts = view.points()[(view.segmentation == block)]
+        top = pts[pts[:, 2] > 0.039]
+        assert len(top) > 10, view.camera.name
+        assert np.linalg.norm(top[:, :2].mean(0) - true[:2]) < 0.002, view.camera.name
+
+
+@pytest.mark.parametrize("task,split,palette", [
+    ("put-block-in-bowl-unseen-colors", "test", EVAL_COLORS),
+    ("put-block-in-bowl-unseen-colors", "train", TRAIN_COLORS),
+    ("put-block-in-bowl-seen-colors", "test", TRAIN_COLORS),
+])
+def test_colour_split_is_respected(env, task, split, palette):
+    used = set()
+    for seed in range(10001 if split == "test" else 0, 10001 + 40 if split == "test" else 40, 2):
+        _, info = env.reset(task, seed, split)
+        names = {color_name(env, b) for b in info["pick_bodies"] + info["place_bodies"]}
+        assert names <= set(palette), (seed, names)
+        assert all(n in info["instruction"] for n in names)
+        used |= names
+    if palette is EVAL_COLORS:
+        assert used & {"orange", "purple", "pink", "white"}  # truly unseen colours do appear
+
+
+def test_distractors_and_template(env):
+    _, info = env.reset(VARIANTS[0], 4, "train")
+    goal_bodies = set(info["pick_bodies"]) | set(info["place_bodies"])
+    assert len(set(info["objects"]) - goal_bodies) == 6
+    assert info["instruction"].startswith("put the ") and info["instruction"].endswith(" bowl")
+    assert info["max_steps"] == len(info["pick_bodies"]) + 1
+
+
+def test_action_outside_workspace_fails_the_step_not_the_episode(env):
+    obs, info = env.reset(VARIANTS[0], 10005, "test")
+    bad = Action(Pose((1.5, 0.0, 0.02)), Pose((0.5, 0.0, 0.02)))
+    obs, reward, done, info = env.step(bad)
+    assert reward == 0 and "outside the workspace" in info["failure"]
+    if not done:  # the episode goes on and the oracle can still act
+        obs, reward, done, info = env.step(oracle_action(env))
+        assert info["failure"] is None and reward > 0
+    nan = Action(Pose((np.nan, 0.0, 0.0)), Pose((0.5, 0.0, 0.0)))
+    env.reset(VARIANTS[0], 10005, "test")
+    assert "finite" in env.step(nan)[3]["failure"]
+
+
+def test_unreachable_pose_has_no_ik_solution(env):
+    env.reset(VARIANTS[0], 10001, "test")
+    assert env.robot.ik((1.6, 0.0, 0.05), 0.0) is None
+    assert env.robot.ik((0.5, 0.0, 0.05), 0.0) is not None
+
+
+def test_missed_pick_grasps_nothing(env):
+    obs, info = env.reset(VARIANTS[0], 10001, "test")
+    before = info["objects"]
+    # Far corner of the table: the oracle scenes leave it empty for this seed (checked below).
+    empty = Action(Pose((0.27, -0.48, 0.0)), Pose((0.5, 0.0, 0.0)))
+    assert all(np.hypot(o["position"][0] - 0.27, o["position"][1] + 0.48) > 0.1 for o in before.values())
+    obs, reward, done, info = env.step(empty)
+    assert reward == 0 and info["failure"] is None and env.robot.held is None
+
+
+def test_unknown_names_list_the_valid_ones(env):
+    with pytest.raises(ValueError, match="valid tasks: .*put-block-in-bowl-seen-colors"):
+        make_task("put-block-in-a-bowl")
+    with pytest.raises(ValueError, match="valid variants: seen-colors, unseen-colors"):
+        make_task("put-block-in-bowl-fancy-colors")
+    with pytest.raises(ValueError, match="valid splits"):
+        env.reset(VARIANTS[0], 0, "training")
+    assert "put-block-in-bowl-unseen-colors" in task_names()
+
+
+def test_step_after_done_and_before_reset_is_an_error():
+    with Environment() as e:
+        with pytest.raises(RuntimeError, match="reset"):
+            e.step(Action(Pose((0.5, 0, 0)), Pose((0.5, 0, 0))))
+        e.reset(VARIANTS[0], 10001, "test")
+        while not e.done:
+            e.step(oracle_action(e))
+        with pytest.raises(RuntimeError, match="episode is over"):
+            e.step(oracle_action(e) if e.task.goals else Action(Pose((0.5, 0, 0)), Pose((0.5, 0, 0))))
+
+
+def test_no_free_space_raises_with_the_seed(env):
+    env.reset(VARIANTS[0], 10001, "test")
+    with pytest.raises(SceneError, match="seed 10001"):
+        for _ in range(100):  # fill the table with 12 cm bowls until nothing fits
+            xy, yaw = env.random_pose(0.12, env.rng)
+            env.register(p.createMultiBody(0, -1, -1, [*xy, 0], physicsClientId=env.client), 0.06, movable=False)
+
+
+def test_many_environments_leak_no_connections():
+    clients = []
+    for _ in range(25):
+        e = Environment()
+        e.reset(VARIANTS[0], 10001, "test")
+        clients.append(e.client)
+        e.close()
+        e.close()  # idempotent
+    assert not any(p.isConnected(c) for c in clients)
+    e = Environment()
+    client = e.client
+    del e  # garbage-collected environments disconnect too
+    import gc
+    gc.collect()
+    assert not p.isConnected(client)
