@@ -58,7 +58,7 @@ def cmd_replay(args) -> None:
 
     episodes = load_episodes(episode_dir(args.data, args.task, args.split))
     if not 0 <= args.episode < len(episodes):
-        raise SystemExit(f"--episode {args.episode} is out of range: the dataset holds {len(episodes)} episodes")
+        raise ValueError(f"--episode {args.episode} is out of range: the dataset holds {len(episodes)} episodes")
     episode = episodes[args.episode]
     _, rewards = replay_episode(episode, args.html)
     print(f"wrote {args.html}: seed {episode.seed}, replayed reward {sum(rewards):.2f} "

@@ -167,3 +167,15 @@ def test_many_environments_leak_no_connections():
     import gc
     gc.collect()
     assert not p.isConnected(client)
+
+
+def test_camera_noise_is_seeded_and_leaves_the_scene_alone():
+    from gem_lite.sim import EnvConfig
+    with Environment(EnvConfig(noise=True)) as noisy, Environment() as clean:
+        a, info_a = noisy.reset(VARIANTS[0], 10001, "test")
+        b, _ = noisy.reset(VARIANTS[0], 10001, "test")
+        c, info_c = clean.reset(VARIANTS[0], 10001, "test")
+    assert np.array_equal(a.views[0].rgb, b.views[0].rgb)  # same seed, same noise
+    diff = a.views[0].depth - c.views[0].depth
+    assert 0.002 < diff.std() < 0.004  # N(0, 3 mm)
+    assert info_a["objects"] == info_c["objects"]  # noise draws do not change the scene

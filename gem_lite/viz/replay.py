@@ -24,7 +24,7 @@ def replay_html(task: str, seed: int, split: str, actions: list[Action], path: s
     try:
         seed_everything(seed)
         env.reset(task, seed, split)
-        recorder = MeshcatRecorder(env.client)
+        recorder = MeshcatRecorder(env.client, fps=env.config.hz / env.config.frame_every)  # real time
         recorder.capture()
         env.frame_callbacks.append(recorder.capture)
         rewards = []
