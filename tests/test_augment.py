@@ -1,0 +1,59 @@
+"""SE(2) augmentation keeps labels, maps and relevancy consistent."""
+import numpy as np
+import pytest
+import torch
+
+from gem_lite.perception.geometry import DEFAULT_GRID
+from gem_lite.sim.dataset import episode_dir, load_episodes
+from gem_lite.sim.rollout import collect
+from gem_lite.training.augment import SE2, TopDownSample, augment, random_se2, warp
+
+
+def test_quarter_turn_is_exact_and_follows_world_yaw():
+    img = torch.zeros(1, 1, 9, 9)
+    img[0, 0, 4, 7] = 1.0  # 3 cells along +x (column) from the centre
+    out = warp(img, SE2(np.pi / 2, (0.0, 0.0)))
+    # World yaw +90 degrees turns +x into +y, i.e. down the rows: (row 7, column 4).
+    assert out[0, 0, 7, 4] == pytest.approx(1.0, abs=1e-5) and out.sum() == pytest.approx(1.0, abs=1e-5)
+
+
+def test_shift_moves_content_by_whole_cells():
+    img = torch.zeros(1, 1, 10, 12)
+    img[0, 0, 2, 3] = 1.0
+    out = warp(img, SE2(0.0, (4.0, 5.0)))  # +4 columns, +5 rows
+    assert out[0, 0, 7, 7] == pytest.approx(1.0, abs=1e-5)
+
+
+@pytest.fixture(scope="module")
+def episode(tmp_path_factory):
+    root = tmp_path_factory.mktemp("aug")
+    collect("put-block-in-bowl-seen-colors", "train", 1, root, progress=False)
+    return load_episodes(episode_dir(root, "put-block-in-bowl-seen-colors", "train"))[0]
+
+
+def test_augmentation_keeps_labels_on_the_same_object(episode):
+    obs = episode.observation(0)
+    action = episode.actions[0]
+    pick_uv = np.array(DEFAULT_GRID.xy_to_pix(*action.pick.position[:2]))
+    place_uv = np.array(DEFAULT_GRID.xy_to_pix(*action.place.position[:2]))
+    seg = torch.from_numpy(obs.top_down.segmentation.astype(np.int64))
+    picked, target = seg[tuple(pick_uv)].item(), seg[tuple(place_uv)].item()
+    assert picked in episode.meta["pick_bodies"][0] and target in episode.meta["place_bodies"][0]
+    rgbd = torch.from_numpy(obs.top_down.rgbd()).permute(2, 0, 1)
+    relevancy = torch.stack([(seg == picked).float(), (seg == target).float()])  # ground-truth masks
+    sample = TopDownSample(rgbd, relevancy, pick_uv, place_uv, action.pick.yaw,
+                           action.place.yaw - action.pick.yaw, seg)
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        g = random_se2(rng, max_shift=10)
+        out = augment(sample, g)
+        u, v = np.round(out.pick_uv).astype(int)
+        pu, pv = np.round(out.place_uv).astype(int)
+        if not (0 <= u < 320 and 0 <= v < 160 and 0 <= pu < 320 and 0 <= pv < 160):
+            continue
+        assert out.segmentation[u, v] == picked and out.segmentation[pu, pv] == target
+        assert out.relevancy[0, u, v] > 0.5 and out.relevancy[1, pu, pv] > 0.5  # maps moved along
+        assert out.place_delta == sample.place_delta
+        assert np.isclose(np.cos(out.pick_yaw - sample.pick_yaw - g.theta), 1.0)
+        # The block's top stays 4 cm high where the label lands.
+        assert abs(out.rgbd[3, u, v].item() - 0.04) < 0.005
