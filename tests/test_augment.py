@@ -57,3 +57,25 @@ def test_augmentation_keeps_labels_on_the_same_object(episode):
         assert np.isclose(np.cos(out.pick_yaw - sample.pick_yaw - g.theta), 1.0)
         # The block's top stays 4 cm high where the label lands.
         assert abs(out.rgbd[3, u, v].item() - 0.04) < 0.005
+
+
+def test_examples_and_batches_from_demonstrations(episode):
+    from gem_lite.relevancy.backends import load_backend
+    from gem_lite.relevancy.extractor import RelevancyExtractor
+    from gem_lite.training.data import examples_from_episodes, make_batch
+
+    extractor = RelevancyExtractor(load_backend("tiny-sim", pretrained=False))
+    examples = examples_from_episodes([episode], extractor, progress=False)
+    assert len(examples) == len(episode)
+    ex = examples[0]
+    action = episode.actions[0]
+    # Label round trip: the label cell's centre is within half a cell of the oracle's pick point.
+    x, y = DEFAULT_GRID.pix_to_xy(*ex.sample.pick_uv)
+    assert np.hypot(x - action.pick.position[0], y - action.pick.position[1]) <= 0.5 * np.sqrt(2) * 0.003125
+    assert ex.sample.relevancy.shape == (2, 320, 160) and ex.text.shape[0] == 2
+    batch = make_batch(examples * 3, np.random.default_rng(0))
+    assert batch["rgbd"].shape == (3 * len(examples), 4, 320, 160)
+    assert batch["pick_uv"].dtype == torch.long and batch["text"].shape[:2] == (3 * len(examples), 2)
+    assert not torch.equal(batch["rgbd"][0], batch["rgbd"][len(examples)])  # each copy moved differently
+    plain = make_batch(examples[:1])
+    assert torch.equal(plain["rgbd"][0], ex.sample.rgbd)
