@@ -1,0 +1,110 @@
+"""The tiny-sim model card: markdown written beside the checkpoint from the numbers of its own run.
+
+Generated, never hand-edited, so the card cannot drift from the checkpoint it describes.
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from ..io import atomic_write_bytes
+from .pretrain_data import COLOR_NAMES, OBJECT_KINDS, TEMPLATES, UNSEEN_COLORS, vocabulary
+
+
+def card_path(checkpoint: str | Path) -> Path:
+    """assets/tiny_sim_clip.pt -> assets/tiny_sim_clip_MODEL_CARD.md"""
+    checkpoint = Path(checkpoint)
+    return checkpoint.with_name(checkpoint.stem + "_MODEL_CARD.md")
+
+
+def _pct(x: float) -> str:
+    return "n/a" if x != x else f"{100 * x:.1f} %"
+
+
+def render_card(meta: dict, checkpoint: Path) -> str:
+    """Markdown text of the card for ``meta`` (as returned by ``pretrain.pretrain``)."""
+    cfg, m, e = meta["config"], meta["metrics"]["mixed"], meta["metrics"]["extractor"]
+    size_mb = checkpoint.stat().st_size / 1e6 if checkpoint.is_file() else float("nan")
+    sha = hashlib.sha256(checkpoint.read_bytes()).hexdigest() if checkpoint.is_file() else "n/a"
+    weakest = ", ".join(sorted(COLOR_NAMES, key=lambda c: m["colour/" + c])[:3])
+    colours = " ".join(f"{c} {_pct(m['colour/' + c])}" for c in COLOR_NAMES)
+    load = ", ".join(f"{x:.1f}" for x in meta["load_average"])
+    early = (" **Stopped early by the --minutes cap**: fewer steps than configured."
+             if meta.get("stopped_early") else "")
+    rows = "\n".join(f"| {name} | {_pct(m[key])} | {_pct(e[key])} |" for name, key in [
+        ("all colour x object captions", "all"), ("seen colours (TRAIN_COLORS)", "seen_colours"),
+        (f"unseen colours ({', '.join(UNSEEN_COLORS)})", "unseen_colours"), ("top-down map", "top_down"),
+        ("camera views (front, left, right)", "views"), ("colour right (object ignored)", "colour_only"),
+        ("object right (colour ignored)", "kind_only")])
+    return f"""# Model card: tiny-sim (`{checkpoint.name}`)
+
+**Not CLIP.** A CLIP-*architecture* model (open_clip's own `CLIP` class and `SimpleTokenizer`,
+config `gem_lite/relevancy/model_configs/tiny-sim.json`) trained **from scratch** by
+`gem-lite clip-pretrain` on crops of the kit's own pybullet renders. It knows
+{len(COLOR_NAMES)} colour words and {len(OBJECT_KINDS)} object kinds ({', '.join(k.name for k in OBJECT_KINDS)}),
+nothing else. It exists so that the relevancy pipeline runs offline; with network access, switch the
+backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
+
+## Model
+- Image: ViT, 64 x 64 input, patch 8, width 128, 4 layers. Text: context 16 tokens, width 128,
+  3 layers. Joint embedding 128. 7.8 M parameters (6.3 M in the token table, almost all untrained).
+- File: fp16, {size_mb:.1f} MB, sha256 `{sha}`. The token-table rows training never touched are
+  regenerated from `table_seed` = {cfg['table_seed']} instead of stored (see `tiny_clip.py`).
+- Input normalisation: OpenAI CLIP mean/std; any crop is squashed to 64 x 64 (bilinear, antialiased).
+
+## Training recipe
+- Data: {cfg['n_scenes']} random scenes (seed {cfg['seed']}) of 4-10 objects in all 11 benchmark colours
+  (blocks sometimes resting in bowls), rendered by `gem_lite.sim` from the three RealSense views
+  (240 x 320) and fused top-down (320 x 160), UR5 arm in view; {meta['n_train_contexts']} object/table
+  context windows from all four sources. Each step cuts a fresh jittered square crop per sample
+  (0.7-2.6 x the object's extent, or the extractor's p = 32 top-down / 24 in the views), random
+  flips and 90-degree turns, and draws a caption from {len(TEMPLATES)} templates
+  ("a {{c}} {{o}}", "the {{c}} {{o}}s", "pick up the {{c}} {{o}}", ...); 8 % bare-table crops ("the table").
+- Loss: symmetric multi-positive InfoNCE (same-class captions are all positives), learnt temperature.
+- Optimiser: AdamW lr {cfg['lr']}, betas {tuple(cfg['betas'])}, weight decay {cfg['weight_decay']} on weight
+  matrices only, {cfg['warmup']} warm-up steps then cosine to 0; batch {cfg['batch_size']};
+  {meta['steps_done']} of {cfg['steps']} steps.{early}
+- Time: rendering {meta['render_seconds'] / 60:.1f} min, training {meta['train_seconds'] / 60:.1f} min, total
+  {meta['total_seconds'] / 60:.1f} min, with {cfg['threads']} torch thread(s) on {meta['machine']},
+  load average {load} (1/5/15 min) at the end, shared with other jobs (an idle machine is faster).
+  torch {meta['torch']}, {meta['date_utc']} UTC. Final training loss {meta['final_loss']:.3f}.
+- Reproduce: `gem-lite clip-pretrain --seed {cfg['seed']} --steps {cfg['steps']} --n-scenes {cfg['n_scenes']}
+  --threads {cfg['threads']}` (or `python -m gem_lite.relevancy.pretrain clip-pretrain ...`). The same
+  seed gives the same scenes, crops, captions and init; float results can differ slightly across
+  CPUs, thread counts and torch builds, so re-check the numbers below after retraining.
+
+## Measured accuracy (held-out scenes)
+Zero-shot top-1 over all {len(COLOR_NAMES) * len(OBJECT_KINDS)} captions "a {{colour}} {{object}}" on
+{m['n']} object crops from {cfg['n_eval_scenes']} scenes never used in training (chance
+{100 / (len(COLOR_NAMES) * len(OBJECT_KINDS)):.1f} %). "training-like crops": jittered object-relative or
+fixed-p crops as in training; "extractor crops": fixed p = 32 (top-down) / 24 (views) within a
+quarter crop of the object centre, as the relevancy extractor's best crop sees it.
+
+| subset | training-like crops | extractor crops |
+|---|---|---|
+{rows}
+
+Per colour (training-like crops): {colours}. Weakest: {weakest}.
+"Unseen colours" are unseen by the robot demos only: tiny-sim is trained on all 11 colours, like
+internet CLIP knows colours the demos never show.
+
+## What it cannot do
+- **Unknown words.** Its vocabulary is {len(vocabulary())} words: {', '.join(vocabulary())}.
+  Any other word ("banana", "mug", "left") maps to untrained embedding rows, and the relevancy map
+  for it is meaningless. `ClipBackend.unknown_words(text)` lists such words; the relevancy code warns.
+- **Long or spatial sentences.** Context is 16 BPE tokens (longer text is truncated). It was
+  trained on short object phrases; relations ("the block left of the bowl"), counts and negation
+  are not understood.
+- **Photos or other renderers.** It has only seen flat-shaded TinyRenderer images of these
+  primitives on the dark benchmark table; real images, textures and other objects are out of
+  distribution.
+- **Dense per-token features.** Trained on pooled 64 px crops only: use crop relevancy, not
+  MaskCLIP-style dense tokens.
+- Retrain (`gem-lite clip-pretrain`) whenever tasks add object kinds or the renderer changes.
+"""
+
+
+def write_model_card(checkpoint: str | Path, meta: dict) -> Path:
+    """Write the card beside ``checkpoint`` atomically; returns its path."""
+    path = card_path(checkpoint)
+    return atomic_write_bytes(path, render_card(meta, Path(checkpoint)).encode())

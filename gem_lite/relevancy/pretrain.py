@@ -1,0 +1,251 @@
+"""``gem-lite clip-pretrain``: train tiny-sim from scratch on the kit's own renders, on a CPU.
+
+Recipe (all in ``PretrainConfig``; the bundled checkpoint's values are in its model card):
+
+1. Render ``n_scenes`` random scenes (``pretrain_scenes.render_pool``) and cut object contexts from
+   the top-down map and the three views; render ``n_eval_scenes`` more, never used for training.
+2. Train a random-init tiny-sim (``tiny_clip.create``) with the CLIP loss, made multi-positive:
+   captions of the same class in a batch are all correct (``clip_loss``). AdamW, linear warm-up
+   then cosine decay to 0 over exactly ``steps`` steps (a step budget, not a time budget, so a seed
+   gives the same model on any machine speed).
+3. Evaluate zero-shot caption accuracy on the held-out crops, then save the pruned fp16 checkpoint
+   and its model card atomically. Ctrl-C stops cleanly and writes nothing.
+"""
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm.auto import tqdm
+
+from ..config import ASSETS_DIR, resolve_device
+from . import tiny_clip
+from .backends import OPENAI_MEAN, OPENAI_STD
+from .pretrain_data import (COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES, UNSEEN_COLORS,
+                            ContextPool, CropConfig, class_name, eval_crops, eval_prompts, resize_crops,
+                            sample_batch, vocabulary)
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    """Everything that determines the trained model (saved into the checkpoint's meta).
+
+    seed: scenes, crops, init and batch order. steps, batch_size: optimiser steps and crops per step.
+    lr, warmup, weight_decay, betas: AdamW (decay on weight matrices only, never on the token
+    table, so untouched token rows stay at their seeded init and need not be stored).
+    n_scenes, n_eval_scenes: rendered training / held-out scenes. threads: torch CPU threads.
+    table_seed: seed of the token table rows (see ``tiny_clip.base_token_table``).
+    max_minutes: optional wall-clock safety cap; if hit, training stops early and the card says so.
+    """
+
+    seed: int = 0
+    steps: int = 600
+    batch_size: int = 128
+    lr: float = 2e-3
+    warmup: int = 60
+    weight_decay: float = 0.05
+    betas: tuple[float, float] = (0.9, 0.98)
+    n_scenes: int = 300
+    n_eval_scenes: int = 40
+    threads: int = 2
+    table_seed: int = 0
+    max_minutes: float | None = None
+
+
+EVAL_SCENE_OFFSET = 1_000_000
+"""Held-out scenes are scene indices EVAL_SCENE_OFFSET + i: never drawn for training."""
+
+
+def clip_loss(image_emb: torch.Tensor, text_emb: torch.Tensor, classes: torch.Tensor,
+              logit_scale: torch.Tensor) -> torch.Tensor:
+    """Symmetric multi-positive InfoNCE (the CLIP loss when every class is unique in the batch).
+
+    ============  ========  ==============================================
+    image_emb     (B, D)    L2-normalised image embeddings
+    text_emb      (B, D)    L2-normalised caption embeddings, row i pairs with image i
+    classes       (B,)      class id of pair i; equal ids are all positives
+    logit_scale   ()        exp of the learnt temperature
+    returns       ()        mean of the image->text and text->image cross-entropies
+    ============  ========  ==============================================
+    """
+    logits = logit_scale * image_emb @ text_emb.T                  # (B, B)
+    positive = (classes[:, None] == classes[None, :]).float()      # (B, B)
+    target = positive / positive.sum(1, keepdim=True)              # rows sum to 1
+    loss_i = -(target * F.log_softmax(logits, dim=1)).sum(1).mean()
+    loss_t = -(target * F.log_softmax(logits.T, dim=1)).sum(1).mean()
+    return (loss_i + loss_t) / 2
+
+
+def param_groups(model: torch.nn.Module, weight_decay: float) -> list[dict]:
+    """AdamW groups: decay on >= 2-D weights except embeddings; none on the rest."""
+    decay, no_decay = [], []
+    for name, prm in model.named_parameters():
+        skip = prm.ndim < 2 or "embedding" in name or "token" in name or name.endswith("logit_scale")
+        (no_decay if skip else decay).append(prm)
+    return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
+
+
+def lr_at(step: int, cfg: PretrainConfig) -> float:
+    """Linear warm-up over ``warmup`` steps, then cosine from ``lr`` to 0 at ``steps``."""
+    if step < cfg.warmup:
+        return cfg.lr * (step + 1) / cfg.warmup
+    t = (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup)
+    return 0.5 * cfg.lr * (1 + math.cos(math.pi * min(1.0, t)))
+
+
+def encode_captions(model, tokenizer, captions: list[str]) -> torch.Tensor:
+    """(B, D) L2-normalised text embeddings; each distinct caption goes through the tower once."""
+    unique = sorted(set(captions))
+    emb = F.normalize(model.encode_text(tokenizer(unique)), dim=-1)  # (U, D)
+    index = torch.as_tensor([unique.index(c) for c in captions])
+    return emb[index]
+
+
+def train(model, pool: ContextPool, cfg: PretrainConfig, device: str = "cpu", progress: bool = True) -> dict:
+    """Optimise ``model`` in place on ``pool``. Returns a log: steps done, losses, seconds."""
+    rng = np.random.default_rng([cfg.seed, 1])
+    tokenizer = tiny_clip.tokenizer()
+    size = model.visual.image_size
+    size = size[0] if isinstance(size, (tuple, list)) else size
+    opt = torch.optim.AdamW(param_groups(model, cfg.weight_decay), lr=cfg.lr, betas=cfg.betas, eps=1e-6)
+    model.train()
+    losses, start, stopped_early = [], time.perf_counter(), False
+    bar = tqdm(range(cfg.steps), desc="clip-pretrain", disable=not progress)
+    for step in bar:
+        if cfg.max_minutes is not None and time.perf_counter() - start > 60 * cfg.max_minutes:
+            stopped_early = True
+            break
+        for group in opt.param_groups:
+            group["lr"] = lr_at(step, cfg)
+        images, captions, classes = sample_batch(pool, rng, cfg.batch_size, size, OPENAI_MEAN, OPENAI_STD)
+        img = F.normalize(model.encode_image(images.to(device)), dim=-1)
+        txt = encode_captions(model, tokenizer, captions)
+        loss = clip_loss(img, txt, classes.to(device), model.logit_scale.exp())
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        with torch.no_grad():
+            model.logit_scale.clamp_(0, math.log(100))
+        losses.append(loss.item())
+        if step % 20 == 0:
+            bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
+    model.eval()
+    return {"steps_done": len(losses), "final_loss": float(np.mean(losses[-50:])) if losses else float("nan"),
+            "train_seconds": time.perf_counter() - start, "stopped_early": stopped_early}
+
+
+@torch.no_grad()
+def evaluate(backend, pool: ContextPool, seed: int = 0, crop_cfg: CropConfig = CropConfig()) -> dict:
+    """Zero-shot top-1 over the N_CLASSES prompts "a {colour} {kind}" on one fixed-seed crop per
+    held-out object context. Returns accuracies overall, by colour split, by source and per class
+    part, plus ``n`` (number of crops)."""
+    crops, truth = eval_crops(pool, seed, crop_cfg)
+    source = np.asarray([pool.source[i] for i in range(len(pool)) if pool.classes[i] != EMPTY_CLASS])
+    text = backend.encode_text(eval_prompts())                        # (K, D)
+    pred = (backend.encode_images(crops) @ text.T).argmax(1).numpy()  # (N,)
+    ok = pred == truth
+    colour_t, colour_p = truth // len(OBJECT_KINDS), pred // len(OBJECT_KINDS)
+    unseen = np.isin(colour_t, [COLOR_NAMES.index(c) for c in UNSEEN_COLORS])
+
+    def acc(mask) -> float:
+        return float(ok[mask].mean()) if mask.any() else float("nan")
+
+    out = {"n": int(ok.size), "all": acc(np.ones_like(ok)), "seen_colours": acc(~unseen), "unseen_colours": acc(unseen),
+           "top_down": acc(source == 0), "views": acc(source > 0),
+           "colour_only": float((colour_t == colour_p).mean()),
+           "kind_only": float((truth % len(OBJECT_KINDS) == pred % len(OBJECT_KINDS)).mean())}
+    for s, name in enumerate(SOURCES):
+        out[f"source/{name}"] = acc(source == s)
+    for c, name in enumerate(COLOR_NAMES):
+        out[f"colour/{name}"] = acc(colour_t == c)
+    for k, kind in enumerate(OBJECT_KINDS):
+        out[f"kind/{kind.name}"] = acc(truth % len(OBJECT_KINDS) == k)
+    return out
+
+
+EXTRACTOR_CROPS = CropConfig(p_fixed=1.0, jitter=0.25)
+"""The relevancy extractor's crops: fixed p (top-down 32, views 24) within half a stride of the object."""
+
+
+def pretrain(cfg: PretrainConfig = PretrainConfig(), out: str | Path | None = None, device: str | None = None,
+             progress: bool = True, write: bool = True) -> dict:
+    """Render, train, evaluate and (if ``write``) save checkpoint + model card. Returns the meta dict."""
+    from .backends import BACKENDS, ClipBackend
+    from .pretrain_scenes import render_pool
+
+    out = Path(out) if out is not None else ASSETS_DIR / "tiny_sim_clip.pt"
+    device = resolve_device(device)
+    torch.set_num_threads(cfg.threads)
+    t0 = time.perf_counter()
+    pool = render_pool(cfg.n_scenes, cfg.seed, progress=progress)
+    held_out = render_pool(cfg.n_eval_scenes, cfg.seed, progress=progress, first_scene=EVAL_SCENE_OFFSET)
+    render_s = time.perf_counter() - t0
+    model = tiny_clip.create(cfg.seed, cfg.table_seed).to(device)
+    try:
+        log = train(model, pool, cfg, device, progress)
+    except KeyboardInterrupt:
+        print("clip-pretrain interrupted: nothing was written")
+        raise
+    backend = ClipBackend("tiny-sim", model, tiny_clip.tokenizer(), BACKENDS["tiny-sim"], device)
+    metrics = {"mixed": evaluate(backend, held_out, cfg.seed),
+               "extractor": evaluate(backend, held_out, cfg.seed, EXTRACTOR_CROPS)}
+    meta = {"config": {**asdict(cfg), "betas": list(cfg.betas)}, **log, "render_seconds": render_s,
+            "total_seconds": time.perf_counter() - t0, "n_train_contexts": len(pool),
+            "n_heldout_contexts": len(held_out), "metrics": metrics, "mean": list(OPENAI_MEAN),
+            "std": list(OPENAI_STD), "load_average": list(os.getloadavg()), "torch": str(torch.__version__),
+            "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, device {device}",
+            "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
+    if write:
+        tiny_clip.save(out, model, vocabulary=vocabulary(), table_seed=cfg.table_seed, meta=meta)
+        from .model_card import write_model_card
+
+        write_model_card(out, meta)
+    return meta
+
+
+def _cli(args) -> int:
+    cfg = PretrainConfig()
+    overrides = {k: getattr(args, k) for k in ("seed", "steps", "n_scenes", "threads", "max_minutes")
+                 if getattr(args, k) is not None}
+    cfg = replace(cfg, **overrides)
+    meta = pretrain(cfg, out=args.out, device=args.device)
+    m = meta["metrics"]["mixed"]
+    print(f"tiny-sim: {meta['steps_done']} steps in {meta['train_seconds'] / 60:.1f} min; held-out caption "
+          f"accuracy {m['all']:.1%} (seen colours {m['seen_colours']:.1%}, unseen {m['unseen_colours']:.1%}); "
+          f"wrote {args.out or ASSETS_DIR / 'tiny_sim_clip.pt'}")
+    return 0
+
+
+def add_cli(subparsers) -> None:
+    """Register ``clip-pretrain`` on an argparse subparsers object (the lead wires it into gem-lite)."""
+    d = PretrainConfig()
+    p = subparsers.add_parser("clip-pretrain", help="retrain the bundled tiny-sim CLIP from a seed (CPU, ~30 min)",
+                              description="Retrain tiny-sim from scratch on the kit's own renders (CPU); writes "
+                                          "the fp16 checkpoint and its model card atomically.")
+    p.add_argument("--seed", type=int, default=None, help=f"seed of scenes, init and batches (default {d.seed})")
+    p.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps})")
+    p.add_argument("--n-scenes", dest="n_scenes", type=int, default=None,
+                   help=f"rendered training scenes (default {d.n_scenes})")
+    p.add_argument("--threads", type=int, default=None, help=f"torch CPU threads (default {d.threads})")
+    p.add_argument("--minutes", dest="max_minutes", type=float, default=None,
+                   help="wall-clock cap on training; stops early (the card records it). Default: none")
+    p.add_argument("--out", default=None, help="checkpoint path (default assets/tiny_sim_clip.pt); the model "
+                                               "card is written beside it")
+    p.add_argument("--device", default="cpu", help="cpu (default, reproducible), cuda or auto")
+    p.set_defaults(func=_cli)
+
+
+if __name__ == "__main__":  # python -m gem_lite.relevancy.pretrain clip-pretrain ... (before CLI wiring)
+    import argparse
+
+    _parser = argparse.ArgumentParser(prog="python -m gem_lite.relevancy.pretrain")
+    add_cli(_parser.add_subparsers(required=True))
+    _args = _parser.parse_args()
+    raise SystemExit(_args.func(_args))
