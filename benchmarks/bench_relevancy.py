@@ -1,0 +1,175 @@
+"""Relevancy benchmark (paper Sec. III-A): caption accuracy, argmax-on-target rates, time per observation.
+
+    python benchmarks/bench_relevancy.py [--scenes 30] [--demos 20] [--split test]
+                                         [--compare "no smoothing,views p=24 s=16"] [--no-vit]
+
+Prints, with the bundled tiny-sim checkpoint:
+1. held-out caption accuracy (``pretrain.evaluate``, the backends engineer's evaluation);
+2. for put-block-in-bowl seen and unseen colours (the first N test seeds), the fraction of scenes whose
+   map argmax lies on an object the phrase names (pick: the goal blocks, place: the goal bowls;
+   ``tool.argmax_on_target``) for single-view textual, multi-view textual, single-view fused
+   and multi-view fused (textual + visual, crop database from oracle demos on train seeds);
+3. the time of ``RelevancyExtractor.maps`` on a fresh observation (three views + top-down, two
+   phrases, cache empty), median over scenes, and once with random-init ViT-B-32 (real-CLIP CPU cost);
+4. with --compare: the same rates and times for other settings (``VARIANTS_OF_DEFAULT``: patch
+   sizes, strides, P^-1, view merges, smoothing; "all" runs every one).
+Single torch thread (the 2-core machine is shared); the load average is printed with the times.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from gem_lite.relevancy.backends import TINY_SIM_CHECKPOINT, load_backend
+from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
+from gem_lite.relevancy.language import parse_instruction
+from gem_lite.relevancy.tool import argmax_on_target, oracle_database
+from gem_lite.sim.env import Environment
+from gem_lite.sim.seeds import split_seeds
+
+VARIANTS = {"seen": "put-block-in-bowl-seen-colors", "unseen": "put-block-in-bowl-unseen-colors"}
+MAPS = ("single textual", "multi textual", "single fused", "multi fused")
+
+
+def load_avg() -> str:
+    return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def caption_accuracy(backend, n_scenes: int) -> dict:
+    from gem_lite.relevancy.pretrain import EVAL_SCENE_OFFSET, evaluate
+    from gem_lite.relevancy.pretrain_scenes import render_pool
+
+    pool = render_pool(n_scenes, seed=0, progress=False, first_scene=EVAL_SCENE_OFFSET)
+    return evaluate(backend, pool)
+
+
+def variants_of_default(base: RelevancyConfig) -> dict[str, RelevancyConfig]:
+    return {
+        "no smoothing": replace(base, smooth_sigma=0.0),
+        "views p=24 s=16": replace(base, view_patch_size=24, view_stride=16),
+        "views p=24 s=24": replace(base, view_patch_size=24, view_stride=24),
+        "views p=32 s=32": replace(base, view_patch_size=32, view_stride=32),
+        "unpatchify mean": replace(base, unpatchify="mean"),
+        "view merge highest": replace(base, view_merge="highest"),
+        "top-down s=32": replace(base, stride=32),
+        "front view only": replace(base, view_names=("front",)),
+    }
+
+
+def render_scenes(env, n: int, split: str) -> dict[str, list]:
+    """{variant: [(obs, info, goals), ...]} for the first n seeds of ``split`` (test: 10001, 10003, ...)."""
+    out = {}
+    for key, task in VARIANTS.items():
+        out[key] = []
+        for seed in split_seeds(split, n):
+            obs, info = env.reset(task, seed, split)
+            out[key].append((obs, info, parse_instruction(info["instruction"])))
+    return out
+
+
+def score_scene(ex: RelevancyExtractor, obs, info, goals) -> tuple[dict[str, tuple[bool, bool]], float]:
+    """Per map kind (pick on target, place on target) and the seconds of the default ``maps`` call."""
+    t0 = time.perf_counter()
+    maps = ex.maps(obs, goals.pick, goals.place)  # multi-view + visual, fresh cache: the timed call
+    seconds = time.perf_counter() - t0
+    seg = obs.top_down.segmentation
+    hits = {}
+    for name in MAPS:
+        multi = name.startswith("multi")
+        row = []
+        for pm, bodies in ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"])):
+            if multi:
+                m = pm.fused if name.endswith("fused") else pm.textual
+            else:
+                alt = ex.phrase_maps(obs, pm.phrase, multi_view=False)
+                m = alt.fused if name.endswith("fused") else alt.textual
+            row.append(argmax_on_target(m, seg, bodies)[1])
+        hits[name] = tuple(row)
+    return hits, seconds
+
+
+def evaluate_config(backend, cfg: RelevancyConfig, scenes: dict, db) -> dict:
+    out = {}
+    for key, items in scenes.items():
+        ex = RelevancyExtractor(backend, cfg, db)
+        per_map = {name: [] for name in MAPS}
+        times = []
+        for obs, info, goals in items:
+            hits, sec = score_scene(ex, obs, info, goals)
+            times.append(sec)
+            for name in MAPS:
+                per_map[name].append(hits[name])
+        out[key] = {name: np.asarray(v).mean(0) for name, v in per_map.items()}  # (pick rate, place rate)
+        out[key]["time"] = float(np.median(times))
+    return out
+
+
+def print_rates(title: str, res: dict) -> None:
+    print(f"\n{title}")
+    print(f"  {'map':16s} " + "  ".join(f"{k + ' pick':>11s} {k + ' place':>12s}" for k in res))
+    for name in MAPS:
+        print(f"  {name:16s} " + "  ".join(f"{res[k][name][0]:11.0%} {res[k][name][1]:12.0%}" for k in res))
+    print("  time / observation (median): " + ", ".join(f"{k} {res[k]['time']:.2f} s" for k in res))
+
+
+def time_vit(scenes: dict) -> None:
+    backend = load_backend("ViT-B-32/openai", pretrained=False)
+    obs, info, goals = scenes["seen"][0]
+    ex = RelevancyExtractor(backend, RelevancyConfig(), None)
+    t0 = time.perf_counter()
+    ex.maps(obs, goals.pick, goals.place)
+    t_text = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ex.patch_features(obs)  # the top-down crops the visual map would add
+    n = sum(int(p.encoded.sum()) for p in ex.patch_embeddings(obs).views)
+    print(f"\nrandom-init ViT-B-32, one observation: multi-view textual {t_text:.1f} s ({n} view crops at 224 px), "
+          f"+ top-down crops for visual {time.perf_counter() - t0:.1f} s; {load_avg()}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenes", type=int, default=30, help="test seeds per variant (default 30)")
+    ap.add_argument("--demos", type=int, default=20, help="oracle demos for the crop database (default 20)")
+    ap.add_argument("--caption-scenes", type=int, default=10, help="held-out scenes for caption accuracy")
+    ap.add_argument("--split", default="test", choices=("val", "test"), help="scene seeds (default test)")
+    ap.add_argument("--compare", default="", help="comma-separated variants of the default config, or 'all'")
+    ap.add_argument("--no-vit", action="store_true", help="skip the random-init ViT-B-32 timing (~1-2 min)")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    warnings.simplefilter("ignore", UserWarning)
+    if not TINY_SIM_CHECKPOINT.exists():
+        raise SystemExit(f"no tiny-sim checkpoint at {TINY_SIM_CHECKPOINT}; run `gem-lite clip-pretrain` first")
+    backend = load_backend("tiny-sim")
+    print(f"bench_relevancy: {args.scenes} {args.split} scenes per variant, {args.demos} demos; {load_avg()}")
+
+    acc = caption_accuracy(backend, args.caption_scenes)
+    print(f"caption accuracy ({acc['n']} held-out crops): all {acc['all']:.1%}, seen colours "
+          f"{acc['seen_colours']:.1%}, unseen colours {acc['unseen_colours']:.1%}, top-down {acc['top_down']:.1%}, "
+          f"views {acc['views']:.1%}")
+
+    with Environment() as env:
+        t0 = time.perf_counter()
+        db = oracle_database(env, backend, VARIANTS["seen"], args.demos, steps_per_demo=1)
+        print(f"crop database: {len(db)} events from {args.demos} demos ({time.perf_counter() - t0:.0f} s)")
+        scenes = render_scenes(env, args.scenes, args.split)
+
+    base = RelevancyConfig()
+    print_rates(f"default {base}; {load_avg()}", evaluate_config(backend, base, scenes, db))
+    variants = variants_of_default(base)
+    names = list(variants) if args.compare == "all" else [n for n in args.compare.split(",") if n]
+    for name in names:
+        if name not in variants:
+            raise SystemExit(f"unknown --compare variant {name!r}; known: {', '.join(variants)}")
+        print_rates(f"{name}; {load_avg()}", evaluate_config(backend, variants[name], scenes, db))
+    if not args.no_vit:
+        time_vit(scenes)
+
+
+if __name__ == "__main__":
+    main()

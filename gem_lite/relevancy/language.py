@@ -1,0 +1,118 @@
+"""Instruction -> (pick phrase l^p, place phrase l^q), the two language goals of paper Sec. III-A.
+
+Table-driven: each task has one template (the benchmark's wording) compiled to a regular
+expression, and two format strings that build the phrases CLIP is asked about.
+
+Phrase choices (why not the raw template words):
+- Singular nouns and "colour + noun": "put the red blocks in a blue bowl" gives pick "red block",
+  place "blue bowl". The bundled tiny-sim CLIP was trained on captions like "a red block", so the
+  plural "blocks" and the article-free template fragment are words/forms it has seldom or never
+  seen; real CLIP also scores a single-object noun phrase better than a sentence fragment.
+- Mug task: pick phrase "red mug", not "red mug handle"; where on the mug to grasp is the pick
+  model's job, relevancy only has to find the object.
+- Articles and verbs are dropped ("put", "the", "in a"): they carry no location information and
+  only dilute the text embedding.
+Unparsable instructions raise ``ValueError`` listing the expected forms; ``parse_instruction(...,
+fallback="sentence")`` instead uses the whole sentence as both phrases (documented escape hatch
+for free-form instructions, e.g. in a notebook with real CLIP).
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Goals:
+    """The parsed instruction. pick / place: the phrases scored by CLIP; task: the matched template."""
+
+    pick: str
+    place: str
+    task: str
+    instruction: str
+
+
+@dataclass(frozen=True)
+class Template:
+    """One task's instruction form. pattern: regex with named groups; pick / place: format strings."""
+
+    task: str
+    form: str
+    pattern: str
+    pick: str
+    place: str
+
+
+def _singular(words: str) -> str:
+    """'blocks' -> 'block', 'red and blue blocks' -> 'red and blue block' (last word only)."""
+    return re.sub(r"(block|ring|mug|shape)s$", r"\1", words)
+
+
+TEMPLATES: tuple[Template, ...] = (
+    Template("put-block-in-bowl", "put the {pick} blocks in a {place} bowl",
+             r"put the (?P<pick>.+?) blocks? in (?:a|the) (?P<place>.+?) bowls?", "{pick} block", "{place} bowl"),
+    Template("stack-block-pyramid", "put the {pick} block on {place}",
+             r"put the (?P<pick>.+?) blocks? on (?:the )?(?P<place>.+)", "{pick} block", "{place}"),
+    Template("towers-of-hanoi", "move the {obj} ring to the {loc}",
+             r"move the (?P<obj>.+?) ring to (?:the )?(?P<loc>.+)", "{obj} ring", "{loc}"),
+    Template("packing-boxes-pairs", "pack all the {colors} blocks into the brown box",
+             r"pack all the (?P<colors>.+?) blocks? into the (?P<box>brown) box", "{colors} block", "{box} box"),
+    Template("assembling-kits", "put the {color} {obj} in the {loc}{obj} hole",
+             r"put the (?P<color>\w+) (?P<obj>.+?) in the (?P<loc>.*?)(?P=obj) hole", "{color} {obj}",
+             "{loc}{obj} hole"),
+    Template("packing-shapes", "pack the {obj} in the brown box",
+             r"pack the (?P<obj>.+?) in the (?P<box>brown) box", "{obj}", "{box} box"),
+    Template("separating-piles", "push the pile of {block_color} blocks into the {square_color} square",
+             r"push the pile of (?P<block_color>.+?) blocks? into the (?P<square_color>.+?) square",
+             "{block_color} block", "{square_color} square"),
+    Template("align-rope", "align the rope from {direction}",
+             r"align the rope from (?P<direction>.+)", "rope", "{direction}"),
+    Template("mug-by-handle", "pick the {colour} mug by its handle and place it in the brown box",
+             r"pick the (?P<colour>.+?) mug by its handle and place it in the (?P<box>brown) box",
+             "{colour} mug", "{box} box"),
+)
+"""Order matters where forms overlap: put-block-in-bowl is tried before stack-block-pyramid."""
+
+_COMPILED = tuple((t, re.compile(t.pattern + r"$")) for t in TEMPLATES)
+
+
+def normalise_instruction(text: str) -> str:
+    """Lower case, single spaces, no trailing full stop."""
+    return re.sub(r"\s+", " ", text.strip().lower()).rstrip(".!").strip()
+
+
+def _squash(text: str) -> str:
+    return re.sub(r"\s+", " ", text).strip()
+
+
+def expected_forms() -> str:
+    """Every template, one per line (used in the parser's error message)."""
+    return "\n".join(f"  {t.task}: {t.form!r}" for t in TEMPLATES)
+
+
+def parse_instruction(instruction: str, task: str | None = None, fallback: str = "error") -> Goals:
+    """Parse an instruction into its pick and place phrases.
+
+    task: restrict matching to this task's template (None: try every template in order).
+    fallback: "error" raises ValueError when nothing matches; "sentence" returns the whole
+    (normalised) sentence as both phrases.
+    """
+    if not isinstance(instruction, str) or not instruction.strip():
+        raise ValueError("empty instruction: give a sentence such as 'put the red blocks in a blue bowl'")
+    if fallback not in ("error", "sentence"):
+        raise ValueError(f"fallback must be 'error' or 'sentence', got {fallback!r}")
+    text = normalise_instruction(instruction)
+    candidates = [(t, rx) for t, rx in _COMPILED if task is None or t.task == task]
+    if task is not None and not candidates:
+        raise ValueError(f"no instruction template for task {task!r}; known: {[t.task for t in TEMPLATES]}")
+    for template, rx in candidates:
+        match = rx.match(text)
+        if match:
+            groups = match.groupdict()  # not stripped: "{loc}{obj}" relies on loc's own space
+            pick = _singular(_squash(template.pick.format(**groups)))
+            place = _squash(template.place.format(**groups))
+            return Goals(pick, place, template.task, text)
+    if fallback == "sentence":
+        return Goals(text, text, "free-form", text)
+    forms = expected_forms() if task is None else f"  {task}: {candidates[0][0].form!r}"
+    raise ValueError(f"cannot parse instruction {instruction!r}; expected one of these forms:\n{forms}")

@@ -1,0 +1,59 @@
+"""Instruction parsing into (pick phrase, place phrase): one row per task template."""
+import pytest
+
+from gem_lite.relevancy.language import TEMPLATES, parse_instruction
+
+CASES = [  # instruction, task, pick phrase, place phrase
+    ("put the red blocks in a blue bowl", "put-block-in-bowl", "red block", "blue bowl"),
+    ("Put the  Gray blocks in a green bowl.", "put-block-in-bowl", "gray block", "green bowl"),
+    ("put the red block on the lightest brown block", "stack-block-pyramid", "red block", "lightest brown block"),
+    ("put the blue block on the middle of the stand", "stack-block-pyramid", "blue block", "middle of the stand"),
+    ("move the gray ring to the lighter brown side", "towers-of-hanoi", "gray ring", "lighter brown side"),
+    ("pack all the blue and yellow blocks into the brown box", "packing-boxes-pairs", "blue and yellow block",
+     "brown box"),
+    ("put the red letter R shape in the letter R shape hole", "assembling-kits", "red letter r shape",
+     "letter r shape hole"),
+    ("put the green ring in the second ring hole", "assembling-kits", "green ring", "second ring hole"),
+    ("pack the yellow star in the brown box", "packing-shapes", "yellow star", "brown box"),
+    ("push the pile of blue blocks into the green square", "separating-piles", "blue block", "green square"),
+    ("align the rope from front left tip to front right tip", "align-rope", "rope",
+     "front left tip to front right tip"),
+    ("pick the red mug by its handle and place it in the brown box", "mug-by-handle", "red mug", "brown box"),
+]
+
+
+@pytest.mark.parametrize("text,task,pick,place", CASES)
+def test_every_template_parses(text, task, pick, place):
+    goals = parse_instruction(text)
+    assert (goals.task, goals.pick, goals.place) == (task, pick, place)
+    assert parse_instruction(text, task=task).pick == pick  # restricting to the right task agrees
+
+
+def test_every_template_has_a_test_row():
+    assert {t.task for t in TEMPLATES} == {c[1] for c in CASES}
+
+
+@pytest.mark.parametrize("text", ["", "   ", None])
+def test_empty_instruction_is_a_clear_error(text):
+    with pytest.raises(ValueError, match="empty instruction"):
+        parse_instruction(text)
+
+
+def test_unparsable_instruction_lists_the_expected_forms():
+    with pytest.raises(ValueError) as err:
+        parse_instruction("dance with the red block")
+    msg = str(err.value)
+    assert "expected one of these forms" in msg
+    assert "put the {pick} blocks in a {place} bowl" in msg and "align the rope from {direction}" in msg
+
+
+def test_wrong_task_restriction_fails_and_names_that_form():
+    with pytest.raises(ValueError, match="move the {obj} ring"):
+        parse_instruction("put the red blocks in a blue bowl", task="towers-of-hanoi")
+    with pytest.raises(ValueError, match="no instruction template for task"):
+        parse_instruction("put the red blocks in a blue bowl", task="no-such-task")
+
+
+def test_sentence_fallback_uses_the_whole_sentence_for_both():
+    goals = parse_instruction("Grab the banana.", fallback="sentence")
+    assert (goals.pick, goals.place, goals.task) == ("grab the banana", "grab the banana", "free-form")
