@@ -80,7 +80,7 @@ def test_random_init_real_architecture_needs_no_network(no_network):
 
 
 def test_tiny_sim_interface(tiny):
-    assert (tiny.name, tiny.image_size, tiny.embed_dim, tiny.device) == ("tiny-sim", 64, 128, "cpu")
+    assert (tiny.name, tiny.image_size, tiny.embed_dim, tiny.device) == ("tiny-sim", 32, 128, "cpu")
     assert 1.0 < tiny.logit_scale <= 100.0
     t = tiny.encode_text(["a red block", "the blue bowls", "pick up the green block"])
     assert t.shape == (3, 128) and t.dtype == torch.float32 and not t.requires_grad

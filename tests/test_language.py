@@ -57,3 +57,10 @@ def test_wrong_task_restriction_fails_and_names_that_form():
 def test_sentence_fallback_uses_the_whole_sentence_for_both():
     goals = parse_instruction("Grab the banana.", fallback="sentence")
     assert (goals.pick, goals.place, goals.task) == ("grab the banana", "grab the banana", "free-form")
+
+
+def test_task_restriction_accepts_registry_names_with_variants():
+    goals = parse_instruction("put the red blocks in a blue bowl", "put-block-in-bowl-unseen-colors")
+    assert (goals.pick, goals.place, goals.task) == ("red block", "blue bowl", "put-block-in-bowl")
+    with pytest.raises(ValueError):
+        parse_instruction("put the red blocks in a blue bowl", "put-block-in-bowlish")

@@ -35,7 +35,7 @@ def test_create_is_deterministic_and_standard_open_clip():
 
     a, b = tiny_clip.create(seed=3), tiny_clip.create(seed=3)
     assert isinstance(a, open_clip.CLIP)
-    assert sum(p.numel() for p in a.parameters()) == 7_780_737
+    assert sum(p.numel() for p in a.parameters()) == 7_774_593  # 17 x 128 positional rows at 32 px, patch 8
     for (k, va), vb in zip(a.state_dict().items(), b.state_dict().values()):
         assert torch.equal(va, vb), k
 

@@ -93,7 +93,8 @@ def expected_forms() -> str:
 def parse_instruction(instruction: str, task: str | None = None, fallback: str = "error") -> Goals:
     """Parse an instruction into its pick and place phrases.
 
-    task: restrict matching to this task's template (None: try every template in order).
+    task: restrict matching to this task's template, by registry name with or without its variant
+    ("put-block-in-bowl" or "put-block-in-bowl-seen-colors"; None: try every template in order).
     fallback: "error" raises ValueError when nothing matches; "sentence" returns the whole
     (normalised) sentence as both phrases.
     """
@@ -102,7 +103,7 @@ def parse_instruction(instruction: str, task: str | None = None, fallback: str =
     if fallback not in ("error", "sentence"):
         raise ValueError(f"fallback must be 'error' or 'sentence', got {fallback!r}")
     text = normalise_instruction(instruction)
-    candidates = [(t, rx) for t, rx in _COMPILED if task is None or t.task == task]
+    candidates = [(t, rx) for t, rx in _COMPILED if task is None or task == t.task or task.startswith(t.task + "-")]
     if task is not None and not candidates:
         raise ValueError(f"no instruction template for task {task!r}; known: {[t.task for t in TEMPLATES]}")
     for template, rx in candidates:

@@ -8,6 +8,7 @@ import hashlib
 from pathlib import Path
 
 from ..io import atomic_write_bytes
+from .tiny_clip import model_config
 from .pretrain_data import COLOR_NAMES, OBJECT_KINDS, TEMPLATES, UNSEEN_COLORS, vocabulary
 
 
@@ -24,6 +25,8 @@ def _pct(x: float) -> str:
 def render_card(meta: dict, checkpoint: Path) -> str:
     """Markdown text of the card for ``meta`` (as returned by ``pretrain.pretrain``)."""
     cfg, m, e = meta["config"], meta["metrics"]["mixed"], meta["metrics"]["extractor"]
+    vision = model_config()["vision_cfg"]
+    px, patch = vision["image_size"], vision["patch_size"]
     size_mb = checkpoint.stat().st_size / 1e6 if checkpoint.is_file() else float("nan")
     sha = hashlib.sha256(checkpoint.read_bytes()).hexdigest() if checkpoint.is_file() else "n/a"
     weakest = ", ".join(sorted(COLOR_NAMES, key=lambda c: m["colour/" + c])[:3])
@@ -46,11 +49,11 @@ nothing else. It exists so that the relevancy pipeline runs offline; with networ
 backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
 
 ## Model
-- Image: ViT, 64 x 64 input, patch 8, width 128, 4 layers. Text: context 16 tokens, width 128,
+- Image: ViT, {px} x {px} input, patch {patch} ({(px // patch) ** 2} tokens), width {vision['width']}, {vision['layers']} layers. Text: context 16 tokens, width 128,
   3 layers. Joint embedding 128. 7.8 M parameters (6.3 M in the token table, almost all untrained).
 - File: fp16, {size_mb:.1f} MB, sha256 `{sha}`. The token-table rows training never touched are
   regenerated from `table_seed` = {cfg['table_seed']} instead of stored (see `tiny_clip.py`).
-- Input normalisation: OpenAI CLIP mean/std; any crop is squashed to 64 x 64 (bilinear, antialiased).
+- Input normalisation: OpenAI CLIP mean/std; any crop is squashed to {px} x {px} (bilinear, antialiased).
 
 ## Training recipe
 - Data: {cfg['n_scenes']} random scenes (seed {cfg['seed']}) of 4-10 objects in all 11 benchmark colours
@@ -98,7 +101,7 @@ internet CLIP knows colours the demos never show.
 - **Photos or other renderers.** It has only seen flat-shaded TinyRenderer images of these
   primitives on the dark benchmark table; real images, textures and other objects are out of
   distribution.
-- **Dense per-token features.** Trained on pooled 64 px crops only: use crop relevancy, not
+- **Dense per-token features.** Trained on pooled {px} px crops only: use crop relevancy, not
   MaskCLIP-style dense tokens.
 - Retrain (`gem-lite clip-pretrain`) whenever tasks add object kinds or the renderer changes.
 """

@@ -13,7 +13,7 @@ Pipeline (every step seeded by one ``np.random.Generator``):
    a caption from ``TEMPLATES``, all resized to the model input like ``ClipBackend.preprocess``.
 
 Shapes: context (S, S, 3) uint8 with the object centred, S = max(3.5 x extent, 80) px;
-batch images (B, 3, 64, 64) float32 (normalised), class ids (B,) int64 where class
+batch images (B, 3, S, S) float32 (S = the config's image_size) (normalised), class ids (B,) int64 where class
 ``k = colour_index * len(OBJECT_KINDS) + kind_index`` and ``EMPTY_CLASS`` = bare table.
 """
 from __future__ import annotations

@@ -6,7 +6,7 @@ name up to choose the context length, and for an unknown name it silently falls 
 
 ====================  =======================================================
 embed_dim             128 (joint image-text space, D)
-vision                ViT, 64 x 64 input, patch 8 (8 x 8 = 64 tokens), width 128, 4 layers
+vision                ViT, 32 x 32 input, patch 8 (4 x 4 = 16 tokens), width 128, 4 layers
 text                  context 16 BPE tokens, width 128, 4 heads, 3 layers
 parameters            7.8 M, of which 6.3 M are the 49 408-row token-embedding table
 ====================  =======================================================

@@ -37,11 +37,13 @@ from gem_lite.io import atomic_save_npz, atomic_write_json
 from .textual import PatchEmbeddings, _to_numpy, patch_scores
 from .patches import unpatchify
 
-RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.99}
-"""tau per backend name (Eq. 2). tiny-sim (600-step checkpoint), against the 14 keys "{colour}
-{block|bowl}" of the train colours: every paraphrase ("the red blocks", "a red bowl") scores
->= 0.999 with its own key; the closest wrong phrases score "brown box" 0.974, "blue box" 0.963,
-"red" 0.936, unseen colours <= 0.62. Other models: DEFAULT_RETRIEVAL_THRESHOLD until calibrated."""
+RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.9992}
+"""tau per backend name (Eq. 2). tiny-sim (bundled 32 px checkpoint), against the 14 keys "{colour}
+{block|bowl}" of the train colours: every paraphrase ("the red block", "a red bowl", "the red
+blocks") scores >= 0.99927 with its own key; the closest wrong phrases score "red" 0.9990,
+"a red" 0.9985, "blue box" 0.9971, "brown box" 0.9970, "red ring" 0.988, unseen colours <= 0.62.
+The margin is thin: tiny-sim's text tower mostly encodes the colour word (its vocabulary is 29
+words), so recalibrate after retraining. Other models: DEFAULT_RETRIEVAL_THRESHOLD until calibrated."""
 DEFAULT_RETRIEVAL_THRESHOLD = 0.95
 
 

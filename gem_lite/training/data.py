@@ -48,7 +48,7 @@ def examples_from_episodes(episodes: list[Episode], extractor, progress: bool = 
         task = episode.meta["task"]
         for t, (action, instruction) in enumerate(zip(episode.actions, episode.meta["instructions"])):
             obs = episode.observation(t)
-            goals = parse_instruction(instruction)
+            goals = parse_instruction(instruction, task)
             maps = extractor.maps(obs, goals.pick, goals.place)
             grid = obs.top_down.grid
             pick_uv = np.array(grid.xy_to_pix(*action.pick.position[:2]))
