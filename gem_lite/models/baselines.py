@@ -31,9 +31,9 @@ class BaselineConfig(ConfigBase):
     pick_rotations: int = 1
     """Pick bins. 1 as in the released Transporter and CLIPort agents (suction: no pick angle);
     Transporter-Lan accepts a multiple of 4 (n input rotations, n UNet passes)."""
-    n_rotations: int = 24
-    """n, place bins (Transporter uses 36; 24 here to match the GEM CPU default)."""
-    crop_size: int = 13
+    n_rotations: int = 16
+    """n, place bins (Transporter uses 36; 16 here to match the GEM CPU default)."""
+    crop_size: int = 11
     """Place kernel size k in feature cells (odd), as PlaceConfig.crop_size."""
     feature_channels: int = 4
     """C of the place key/query features (the pick map has one channel)."""

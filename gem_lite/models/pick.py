@@ -33,9 +33,10 @@ class PickConfig(ConfigBase):
     text_dim: int = 128
     """D, width of the CLIP sentence embedding: 128 for the bundled tiny model, 512 for ViT-B-32,
     1024 for RN50. Must match the relevancy backend."""
-    n_rotations: int = 24
-    """n in Sec. III-B (the paper uses 72). 24 (15 deg bins) for CPU: correlation cost is linear in
-    n, and a kernel of radius r pixels resolves about 2 pi r bins (here r = 4 -> 25)."""
+    n_rotations: int = 16
+    """n in Sec. III-B (the paper uses 72). 16 (22.5 deg bins) for CPU: correlation cost is linear
+    in n (a batch-8 training step: 1.07 CPU-s with n = 24 and a 13-cell place crop, 0.57 with 16
+    and 11), and the half-bin error of 11.25 deg stays inside the benchmark's 15 deg tolerance."""
     kernel_size: int = 9
     """k of psi(l), in feature-grid cells (odd). 9 cells at map_stride 2 = 18 px = 5.6 cm, the size
     of a block or a small object part."""

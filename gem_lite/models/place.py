@@ -36,11 +36,11 @@ from .unet import UNet
 class PlaceConfig(ConfigBase):
     text_dim: int = 128
     """D of the CLIP sentence embedding (128 bundled tiny model, 512 ViT-B-32, 1024 RN50)."""
-    n_rotations: int = 24
-    """n, bins of delta theta (paper: 72). 24 (15 deg) for CPU, as the pick module."""
-    crop_size: int = 13
-    """k of the place kernel in feature cells (odd). 13 cells at stride 2 = 26 px = 8 cm, covers
-    a block with its surroundings; Transporter uses 64 px at full resolution."""
+    n_rotations: int = 16
+    """n, bins of delta theta (paper: 72). 16 (22.5 deg) for CPU, as the pick module."""
+    crop_size: int = 11
+    """k of the place kernel in feature cells (odd). 11 cells at stride 2 = 22 px = 6.9 cm, covers
+    a 4 cm block with a margin; Transporter uses 64 px at full resolution. Cost grows with k^2."""
     feature_channels: int = 4
     """C of the key and query features. The place correlation is the costliest op, linear in C."""
     unet_widths: tuple[int, ...] = (8, 16, 32)
