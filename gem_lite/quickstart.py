@@ -37,8 +37,8 @@ def quickstart(out: Path, n_demos: int = 10, n_eval: int = 10) -> dict:
     for variant, score, seconds in rows:
         print(f"| {variant} | {score:.1f} | {seconds:.0f} s |")
 
-    html = out / "replay.html"
-    replay_episode(load_episode(paths[0]), html)
-    print(f"[3/3] replay of demonstration seed {load_episode(paths[0]).seed}: {html}")
+    html, episode = out / "replay.html", load_episode(paths[0])
+    replay_episode(episode, html)
+    print(f"[3/3] replay of demonstration seed {episode.seed}: {html}")
     atomic_write_json(out / "summary.json", summary)
     return summary
