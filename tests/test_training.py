@@ -37,7 +37,6 @@ def test_yaw_bins_wrap():
 def test_small_gem_learns_two_demonstrations(examples):
     """The loss over the ~10^5-way maps falls steadily (18.9 -> 5.1 measured in 100 steps).
     Driving it to near zero takes longer; that check belongs with the full trainer (step 4)."""
-    torch.set_flush_denormal(True)
     policy = small_policy()
     trainer = Trainer(policy, examples, TrainConfig(steps=100, batch_size=4, lr=3e-3, augment=False, val_every=0,
                                                     checkpoint_every=0))

@@ -74,6 +74,9 @@ class Trainer:
     def train(self, progress: bool = True) -> list[dict]:
         """Run until ``config.steps``; Ctrl-C writes a checkpoint first (then re-raises)."""
         cfg = self.config
+        # Once the maps sharpen, softmax tails underflow to denormal floats and the correlation
+        # backward gets 30-40x slower on x86 CPUs; flushing them to zero costs nothing here.
+        torch.set_flush_denormal(True)
         bar = tqdm(total=cfg.steps, initial=self.step, desc="train", disable=not progress)
         running = None
         try:
