@@ -78,5 +78,5 @@ def test_nan_loss_stops_with_the_step_and_the_fix(examples):
 
 
 def test_unknown_config_key_is_an_error():
-    with pytest.raises(ValueError, match="unknown TrainConfig keys"):
+    with pytest.raises(ValueError, match="unknown TrainConfig key"):
         TrainConfig.from_dict({"step": 10})

@@ -24,9 +24,9 @@ from ..perception.geometry import DEFAULT_GRID, TASK_BOUNDS, Grid
 from ..perception.observation import Observation, TopDown
 from .assets import add_ground_and_workspace
 from .camera import oracle_camera, render
-from .colors import SPLITS
 from .primitives import Action, PickPlaceConfig, pick_place
 from .robot import UR5Suction
+from .seeds import check_split
 from .tasks import Task, make_task
 
 TASK_GRID = Grid(bounds=tuple(map(tuple, TASK_BOUNDS)))
@@ -83,8 +83,7 @@ class Environment:
     # ----- episode ---------------------------------------------------------------------------
     def reset(self, task: str | Task, seed: int, split: str = "train") -> tuple[Observation, dict]:
         """Rebuild the world and the task's scene for ``seed``; returns the first observation and info."""
-        if split not in SPLITS:
-            raise ValueError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
+        check_split(split)
         if not self._finalizer.alive:
             raise RuntimeError("this Environment is closed; create a new one")
         self.task = make_task(task) if isinstance(task, str) else task
@@ -96,7 +95,7 @@ class Environment:
         p.setTimeStep(1.0 / self.config.hz, physicsClientId=self.client)
         self.ground, self.workspace = add_ground_and_workspace(self.client)
         self.robot = UR5Suction(self.client)
-        self.objects: dict[int, float] = {}  # body id -> footprint radius (m), for free-space checks
+        self.objects: dict[int, tuple[np.ndarray, float]] = {}  # body -> (spawn xy, radius) for free space
         self.movable: set[int] = set()
         self.steps, self.sim_steps, self.failure = 0, 0, None
         self.task.reset(self, self.rng, split)
@@ -145,7 +144,8 @@ class Environment:
     def register(self, body: int, radius: float, movable: bool) -> None:
         """Track a task object whose footprint fits in a circle of ``radius`` m around its origin;
         ``movable`` ones can be suctioned and are waited on when settling."""
-        self.objects[body] = radius
+        xy = np.array(p.getBasePositionAndOrientation(body, physicsClientId=self.client)[0][:2])
+        self.objects[body] = (xy, radius)  # scenes are built before any physics step: xy is fixed
         if movable:
             self.movable.add(body)
             # Resting bodies may sleep (contacts wake them): a resting movable bowl is a compound of
@@ -164,13 +164,10 @@ class Environment:
         for _ in range(self.config.spawn_tries):
             xy = rng.uniform(b[:2, 0] + radius, b[:2, 1] - radius)
             yaw = float(rng.uniform(0, 2 * np.pi))
-            if all(np.linalg.norm(xy - self._xy(o)) >= radius + r for o, r in self.objects.items()):
+            if all(np.linalg.norm(xy - other) >= radius + r for other, r in self.objects.values()):
                 return (float(xy[0]), float(xy[1])), yaw
         raise SceneError(f"no free space for a {footprint:.3f} m object after {self.config.spawn_tries} "
                          f"draws (task {self.task.full_name}, seed {self.seed}); try another seed")
-
-    def _xy(self, body: int) -> np.ndarray:
-        return np.array(p.getBasePositionAndOrientation(body, physicsClientId=self.client)[0][:2])
 
     # ----- physics ---------------------------------------------------------------------------
     def step_simulation(self) -> None:

@@ -15,7 +15,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..perception.observation import Observation
-from .dataset import episode_dir, read_last_attempt, save_episode, write_last_attempt
+from .dataset import episode_dir, list_episodes, read_last_attempt, save_episode, write_last_attempt
 from .env import EnvConfig, Environment, SceneError
 from .oracle import OracleFailure, oracle_action
 from .primitives import Action
@@ -141,7 +141,7 @@ def collect(task: str, split: str, n: int, data_dir: str | Path, env_config: Env
     check_split(split)
     folder = episode_dir(data_dir, task, split)
     folder.mkdir(parents=True, exist_ok=True)
-    existing = sorted(folder.glob("[0-9]*.json"))
+    existing = list_episodes(folder)
     last = read_last_attempt(folder)
     seed = FIRST_SEED[split] if last is None else last + 2
     max_attempts = 10 * n if max_attempts is None else max_attempts

@@ -16,7 +16,7 @@ Checkpoint (``torch.save`` of plain tensors and dicts; loads with ``weights_only
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +24,12 @@ import torch
 from tqdm.auto import tqdm
 
 from ..io import atomic_torch_save
+from ..models.core import ConfigBase
 from .data import Example, make_batch
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(ConfigBase):
     """steps: optimiser steps. batch_size: examples per step (> 1: no batch-size-1 assumption).
     lr: Adam learning rate (the benchmark's 1e-4 is for 200k steps; few-shot CPU runs need more).
     val_every / checkpoint_every: steps between validations and checkpoints (0 = never).
@@ -42,14 +43,6 @@ class TrainConfig:
     augment: bool = True
     max_shift: float = 20.0
     seed: int = 0
-
-    @staticmethod
-    def from_dict(d: dict) -> "TrainConfig":
-        known = {f.name for f in fields(TrainConfig)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"unknown TrainConfig keys {sorted(unknown)}; valid: {sorted(known)}")
-        return TrainConfig(**d)
 
 
 class CheckpointMismatchError(ValueError):

@@ -44,6 +44,8 @@ import pybullet as pb
 
 from meshcat import geometry as mg
 
+from ..perception.cameras import quat_to_matrix
+
 PLANE_SIZE_M = 4.0  # side of the slab drawn for a GEOM_PLANE visual, metres
 PLANE_THICKNESS_M = 0.002
 _UUID_NS = uuid.UUID("6f1d2a7e-4c3b-4e55-9a57-0c4b1f0e9d21")  # deterministic meshcat uuids
@@ -51,16 +53,6 @@ _ROT_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1
 
 
 # ----------------------------------------------------------------------------- pose maths
-def quat_to_matrix(quat_xyzw: np.ndarray) -> np.ndarray:
-    """(N, 4) unit quaternions (x, y, z, w), pybullet order -> (N, 3, 3) rotation matrices."""
-    x, y, z, w = np.moveaxis(np.asarray(quat_xyzw, dtype=float), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def poses_to_matrices(pos: np.ndarray, quat_xyzw: np.ndarray) -> np.ndarray:
     """(N, 3) positions in metres and (N, 4) quaternions (x, y, z, w) -> (N, 4, 4) transforms."""
     pos = np.asarray(pos, dtype=float).reshape(-1, 3)
