@@ -179,3 +179,31 @@ def test_camera_noise_is_seeded_and_leaves_the_scene_alone():
     diff = a.views[0].depth - c.views[0].depth
     assert 0.002 < diff.std() < 0.004  # N(0, 3 mm)
     assert info_a["objects"] == info_c["objects"]  # noise draws do not change the scene
+
+
+def test_zone_metric_counts_box_points_inside_the_zone(env):
+    """A 4 cm block has 8 grid points; moving it half out of a zone leaves half of them inside."""
+    import pybullet as p
+    from gem_lite.sim.tasks import Goal, Target, Zone, box_points
+
+    env.reset("put-block-in-bowl-seen-colors", 10001, "test")
+    block = env.task.goals[0].objects[0]
+    pts = box_points((0.04, 0.04, 0.04))
+    assert pts.shape == (8, 3)
+    zone = Zone(Target((0.5, 0.0, 0.0), np.pi / 2), (0.10, 0.20))  # rotated: 20 cm along world x
+    goal = Goal((block,), (0.0,), (zone.pose,), np.ones((1, 1), bool), "pack", metric="zone", zone=zone,
+                points=(pts,))
+    place = lambda x, y: p.resetBasePositionAndOrientation(block, (x, y, 0.02), (0, 0, 0, 1),
+                                                           physicsClientId=env.client)
+    place(0.58, 0.0)  # inside along x only because the zone is turned by 90 degrees
+    assert env.task.zone_fraction(env, goal) == 1.0
+    place(0.5, 0.05)  # points at y = 0.03 (inside) and 0.05 (on the 5 cm edge: outside)
+    assert env.task.zone_fraction(env, goal) == 0.5
+    place(0.5, 0.2)
+    assert env.task.zone_fraction(env, goal) == 0.0
+    capped = Zone(zone.pose, zone.size, zmax=0.01)  # points at z = 0.0 and 0.02: the upper half is out
+    place(0.5, 0.0)
+    assert env.task.zone_fraction(env, Goal((block,), (0.0,), (zone.pose,), np.ones((1, 1), bool), "pack",
+                                            metric="zone", zone=capped, points=(pts,))) == 0.5
+    with pytest.raises(ValueError, match="zone goal needs"):
+        Goal((block,), (0.0,), (zone.pose,), np.ones((1, 1), bool), "pack", metric="zone")

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from .put_block_in_bowl import PutBlockInBowl
-from .task import Goal, Target, Task
+from .task import Goal, Target, Task, Zone, box_points
 
 TASKS: dict[str, type[Task]] = {
     PutBlockInBowl.name: PutBlockInBowl,
@@ -28,4 +28,4 @@ def make_task(full_name: str) -> Task:
     raise ValueError(f"unknown task {full_name!r}; valid tasks: {', '.join(task_names())}")
 
 
-__all__ = ["TASKS", "Goal", "Target", "Task", "make_task", "task_names"]
+__all__ = ["TASKS", "Goal", "Target", "Task", "Zone", "box_points", "make_task", "task_names"]

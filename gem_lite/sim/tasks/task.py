@@ -9,6 +9,10 @@ Reward (benchmark rules): goals are consumed in order. For the current goal, eac
 symmetry is > 0, yaw error modulo the symmetry < ``rot_eps``; z is never checked). The step reward
 is the change of cumulative progress; a goal is complete when its score is within 0.01 of its
 ``max_reward``, and the episode is done when no goal remains or the total exceeds 0.99.
+
+Zone metric (packing, separating-piles): each object carries sample points in its own frame
+(``box_points``: a 2 cm grid); the goal scores ``max_reward`` times the fraction of all points that
+lie inside the zone box (|x| < zx/2, |y| < zy/2, z < zmax in the zone frame).
 """
 from __future__ import annotations
 
@@ -30,6 +34,23 @@ class Target:
 
 
 @dataclass(frozen=True)
+class Zone:
+    """A box-shaped target region: its pose (centre on the table, yaw), footprint (zx, zy) in
+    metres, and the height cap zmax in the zone frame (the benchmark's ``zone_bounds``)."""
+
+    pose: Target
+    size: tuple[float, float]
+    zmax: float = 0.3
+
+
+def box_points(size, spacing: float = 0.02) -> np.ndarray:
+    """(K, 3) sample points of a box of ``size`` (dx, dy, dz) in its own frame: the benchmark's
+    grid ``arange(-d/2, d/2, spacing)`` per axis (so a 4 cm block gives 2 x 2 x 2 points)."""
+    axes = [np.arange(-d / 2, d / 2, spacing) for d in size]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+@dataclass(frozen=True)
 class Goal:
     """One (sub-)goal of a task.
 
@@ -39,6 +60,8 @@ class Goal:
     oracle treats a matched target as taken). rotations: the place yaw matters for the oracle.
     target_bodies: bodies that make up the targets (e.g. the bowls), the ground truth of what the
     place phrase names. instruction: the language goal shown while this goal is current.
+    metric: "pose" (objects at targets) or "zone" (sample ``points`` inside ``zone``; the targets
+    and matches then only guide the oracle). points: per object, (K, 3) in the object frame.
     """
 
     objects: tuple[int, ...]
@@ -51,13 +74,17 @@ class Goal:
     rotations: bool = True
     max_reward: float = 1.0
     metric: str = "pose"
+    zone: Zone | None = None
+    points: tuple[np.ndarray, ...] = ()
 
     def __post_init__(self):
         if self.matches.shape != (len(self.objects), len(self.targets)):
             raise ValueError(f"matches must be (n_objects, n_targets) = {(len(self.objects), len(self.targets))}, "
                              f"got {self.matches.shape}")
-        if self.metric != "pose":
-            raise ValueError(f"unknown goal metric {self.metric!r}; supported: 'pose'")
+        if self.metric not in ("pose", "zone"):
+            raise ValueError(f"unknown goal metric {self.metric!r}; supported: 'pose', 'zone'")
+        if self.metric == "zone" and (self.zone is None or len(self.points) != len(self.objects)):
+            raise ValueError("a zone goal needs zone=Zone(...) and one (K, 3) points array per object")
 
 
 @dataclass
@@ -116,10 +143,28 @@ class Task:
         return True
 
     def goal_score(self, env, goal: Goal) -> float:
-        """Partial credit of ``goal`` now: max_reward times the fraction of objects at an allowed target."""
+        """Partial credit of ``goal`` now: max_reward times the fraction of objects at an allowed
+        target (pose metric) or of object points inside the zone (zone metric)."""
+        if goal.metric == "zone":
+            return goal.max_reward * self.zone_fraction(env, goal)
         matched = sum(any(goal.matches[i, j] and self.is_match(env, goal, i, t) for j, t in enumerate(goal.targets))
                       for i in range(len(goal.objects)))
         return goal.max_reward * matched / len(goal.objects)
+
+    def zone_fraction(self, env, goal: Goal) -> float:
+        """Fraction of all the goal objects' sample points inside ``goal.zone`` (full 3-D object pose)."""
+        zone = goal.zone
+        c, s = np.cos(zone.pose.yaw), np.sin(zone.pose.yaw)
+        to_zone = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # world -> zone rotation
+        inside = total = 0
+        for body, pts in zip(goal.objects, goal.points):
+            pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=env.client)
+            rot = np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+            local = (pts @ rot.T + np.asarray(pos) - np.asarray(zone.pose.position)) @ to_zone.T
+            inside += int(np.sum((np.abs(local[:, 0]) < zone.size[0] / 2) & (np.abs(local[:, 1]) < zone.size[1] / 2)
+                                 & (local[:, 2] < zone.zmax)))
+            total += len(pts)
+        return inside / max(total, 1)
 
     def reward(self, env) -> float:
         """Delta of cumulative progress since the last call (the benchmark's step reward)."""
