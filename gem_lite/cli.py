@@ -4,6 +4,8 @@
     gem-lite collect --task T --split S --n N --data DIR
     gem-lite oracle --task T --split S --episodes N [--first-seed K] [--json FILE]
     gem-lite replay --data DIR --task T --split S --episode K --html FILE
+    gem-lite train --task T [--task T2 ...] --demos N --data DIR --out CKPT [--model M] [--ablation A] [--steps S]
+    gem-lite evaluate --ckpt CKPT --task T --split S --episodes N [--first-seed K] [--json FILE] [--html FILE]
     gem-lite quickstart
     gem-lite relevancy ...       gem-lite clip-pretrain ...
 """
@@ -65,6 +67,40 @@ def cmd_replay(args) -> None:
           f"(stored {episode.meta['total_reward']:.2f})")
 
 
+def cmd_train(args) -> None:
+    from .training.run import TrainSpec, train
+    from .training.trainer import TrainConfig
+
+    spec = TrainSpec(tuple(args.task), args.demos, args.model, args.ablation, args.backend, args.val_demos)
+    config = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed)
+    t0 = time.perf_counter()
+    trainer = train(spec, args.data, args.out, config, args.device)
+    last = trainer.history[-1] if trainer.history else {}
+    val = [h["val_loss"] for h in trainer.history if "val_loss" in h]
+    print(f"trained {args.model} on {', '.join(args.task)} ({args.demos} demos) for {trainer.step} steps in "
+          f"{time.perf_counter() - t0:.0f} s: loss {last.get('loss', float('nan')):.3f}"
+          + (f", val loss {val[-1]:.3f}" if val else "") + f"; checkpoint {args.out}")
+
+
+def cmd_evaluate(args) -> None:
+    from .sim.primitives import Action
+    from .training.run import evaluate_checkpoint
+    from .viz.replay import replay_html
+
+    t0 = time.perf_counter()
+    result = evaluate_checkpoint(args.ckpt, args.task, args.split, args.episodes, args.first_seed, args.device)
+    print(f"{args.ckpt} on {args.task} {args.split}: score {result.score:.1f} (100 x mean reward), success "
+          f"{100 * result.success_rate:.0f}% over {len(result.rewards)} episodes ({time.perf_counter() - t0:.0f} s)")
+    if args.json:
+        atomic_write_json(args.json, {"ckpt": str(args.ckpt), "task": args.task, "split": args.split,
+                                      "score": result.score, "success_rate": result.success_rate,
+                                      "episodes": result.records})
+    if args.html:
+        first = result.records[0]
+        replay_html(args.task, first["seed"], args.split, [Action.from_dict(a) for a in first["actions"]], args.html)
+        print(f"replay of seed {first['seed']}: {args.html}")
+
+
 def cmd_quickstart(args) -> None:
     from .quickstart import quickstart
 
@@ -105,6 +141,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--html", required=True)
     p.set_defaults(func=cmd_replay)
 
+    from .models import ablation_names
+    from .training.policies import POLICIES
+
+    p = sub.add_parser("train", help="train GEM or a baseline on stored demonstrations (resumes --out)")
+    p.add_argument("--task", required=True, action="append", help="task to train on; repeat for one multi-task model")
+    p.add_argument("--demos", type=int, required=True, help="training demonstrations per task")
+    p.add_argument("--data", required=True, help="dataset root (from gem-lite collect)")
+    p.add_argument("--out", required=True, help="checkpoint file; an existing one of the same run is resumed")
+    p.add_argument("--model", default="gem", choices=POLICIES)
+    p.add_argument("--ablation", default="none", choices=ablation_names(), help="a Table III switch (GEM only)")
+    p.add_argument("--steps", type=int, default=1000)
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--seed", type=int, default=0, help="weights, batch order and augmentation")
+    p.add_argument("--val-demos", type=int, default=4, help="validation demos per task (collected on val seeds)")
+    p.add_argument("--backend", default="tiny-sim", help="relevancy CLIP backend")
+    p.add_argument("--device", default="cpu", help="cpu or cuda")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("evaluate", help="score a checkpoint on seeded episodes (100 x mean reward)")
+    p.add_argument("--ckpt", required=True)
+    p.add_argument("--task", required=True)
+    p.add_argument("--split", default="test", choices=("train", "val", "test"))
+    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--first-seed", type=int, default=None)
+    p.add_argument("--json", default=None, help="write per-episode records here")
+    p.add_argument("--html", default=None, help="write a replay of the first episode here")
+    p.add_argument("--device", default="cpu")
+    p.set_defaults(func=cmd_evaluate)
+
     p = sub.add_parser("quickstart", help="the kit's main job on embedded defaults (no network)")
     p.add_argument("--out", default="runs/quickstart", help="output folder")
     p.set_defaults(func=cmd_quickstart)
@@ -118,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as e:
+    except (ValueError, FileNotFoundError, RuntimeError, FloatingPointError) as e:
         print(f"gem-lite {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -79,3 +79,23 @@ def test_examples_and_batches_from_demonstrations(episode):
     assert not torch.equal(batch["rgbd"][0], batch["rgbd"][len(examples)])  # each copy moved differently
     plain = make_batch(examples[:1])
     assert torch.equal(plain["rgbd"][0], ex.sample.rgbd)
+
+
+def test_dense_grid_moves_with_the_full_resolution_maps():
+    """The 1/4-resolution dense CLIP grid is warped by the same g (shift scaled): pooling the warped
+    full-resolution image equals warping the pooled image, up to interpolation blur."""
+    import torch.nn.functional as F
+
+    rng = np.random.default_rng(1)
+    img = torch.zeros(1, 320, 160)
+    img[0, 100:140, 60:100] = 1.0  # a 40-cell square off-centre
+    dense = F.avg_pool2d(img[None], 4)[0]
+    sample = TopDownSample(img.repeat(4, 1, 1), img.repeat(2, 1, 1), np.array([120.0, 80.0]),
+                           np.array([120.0, 80.0]), 0.0, 0.0, dense=dense)
+    for _ in range(5):
+        out = augment(sample, random_se2(rng, max_shift=30))
+        expected = F.avg_pool2d(out.rgbd[:1][None], 4)[0]
+        assert out.dense.shape == (1, 80, 40)
+        assert (out.dense - expected).abs().mean() < 0.02
+        overlap = (out.dense * expected).sum() / (expected * expected).sum()
+        assert overlap > 0.9, overlap

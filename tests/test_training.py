@@ -8,7 +8,7 @@ from gem_lite.relevancy.backends import load_backend
 from gem_lite.relevancy.extractor import RelevancyExtractor
 from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect
-from gem_lite.training.data import examples_from_episodes
+from gem_lite.training.data import examples_from_episodes, make_batch
 from gem_lite.training.policies import GemPolicy, yaw_bins
 from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig, Trainer
 
@@ -34,15 +34,21 @@ def test_yaw_bins_wrap():
     assert yaw_bins(torch.tensor([0.0, np.pi / 2, -np.pi / 4, 2 * np.pi - 1e-6]), 8).tolist() == [0, 2, 7, 0]
 
 
-def test_small_gem_learns_two_demonstrations(examples):
-    """The loss over the ~10^5-way maps falls steadily (18.9 -> 5.1 measured in 100 steps).
-    Driving it to near zero takes longer; that check belongs with the full trainer (step 4)."""
-    policy = small_policy()
-    trainer = Trainer(policy, examples, TrainConfig(steps=100, batch_size=4, lr=3e-3, augment=False, val_every=0,
-                                                    checkpoint_every=0))
+def test_tiny_gem_overfits_two_demonstrations_to_near_zero_loss(examples):
+    """The first step of two demos, full batch, no augmentation: a tiny GEM (n = 4) memorises both
+    maps (~10^5-way each). Measured: 14.5 at the start, exactly 0.0 from step ~120 (with the
+    gradient clipping; without it, spikes to 30 kept undoing the fit)."""
+    firsts = [ex for ex in examples if ex.source[2] == 0]
+    assert len(firsts) == 2
+    torch.manual_seed(0)
+    policy = GemPolicy(PickConfig(n_rotations=4, unet_widths=(8, 8, 16), kernel_hidden=64),
+                       PlaceConfig(n_rotations=4, unet_widths=(8, 8, 16)), backend="tiny-sim")
+    trainer = Trainer(policy, firsts, TrainConfig(steps=160, batch_size=2, lr=3e-3, augment=False, val_every=0,
+                                                  checkpoint_every=0))
     history = trainer.train(progress=False)
-    first, last = np.mean([h["loss"] for h in history[:10]]), np.mean([h["loss"] for h in history[-10:]])
-    assert first > 10 and last < 0.4 * first, (first, last)
+    assert history[0]["loss"] > 10
+    _, parts = policy.loss(make_batch(firsts))
+    assert parts["pick"] < 0.05 and parts["place"] < 0.05, parts
 
 
 def test_resume_gives_the_same_result_as_an_uninterrupted_run(examples, tmp_path):

@@ -13,7 +13,7 @@
 | measured symmetry                        | ``check_equivariance`` -> ``EquivarianceReport`` |
 | training loss (cross-entropy, native map) | ``module.logits`` + ``action_map_loss``         |
 """
-from .ablations import TABLE_III_ROWS, Ablation
+from .ablations import TABLE_III_ROWS, Ablation, ablation_from_name, ablation_names
 from .actions import action_index, action_map_loss, decode_action, maps_to_action, pick_pose, place_pose, pose_to_action
 from .baselines import BaselineConfig, CLIPortPick, CLIPortPlace, TransporterLanPick, TransporterLanPlace
 from .equivariance import EquivarianceReport, check_equivariance, check_pick_equivariance, check_place_equivariance
@@ -24,7 +24,7 @@ from .steerable_kernel import LanguageKernel, SteerableKernel, StaticKernel, ste
 from .unet import UNet
 
 __all__ = ["TABLE_III_ROWS", "Ablation", "BaselineConfig", "CLIPortPick", "CLIPortPlace", "TransporterLanPick",
-           "TransporterLanPlace", "EquivarianceReport", "LanguageKernel", "PickConfig", "PickModule",
+           "TransporterLanPlace", "EquivarianceReport", "ablation_from_name", "ablation_names", "LanguageKernel", "PickConfig", "PickModule",
            "PlaceConfig", "PlaceModule", "StaticKernel", "SteerableKernel", "UNet", "action_index", "action_map_loss",
            "check_equivariance", "check_pick_equivariance", "check_place_equivariance", "correlate",
            "crop_rotation_stack", "decode_action", "maps_to_action", "pick_pose", "place_pose", "pose_to_action",

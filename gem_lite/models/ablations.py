@@ -59,3 +59,17 @@ TABLE_III_ROWS: dict[str, Ablation] = {
     "w.o Lan-cond Kernel": Ablation(no_language_kernel=True),
 }
 """Table III row label -> the switches that reproduce it (for sweeps and notebooks)."""
+
+
+def ablation_names() -> list[str]:
+    """CLI names of the single switches: 'none' (full GEM), 'no-relevancy', 'no-multiview-relevancy', ..."""
+    from dataclasses import fields
+
+    return ["none"] + [f.name.replace("_", "-") for f in fields(Ablation)]
+
+
+def ablation_from_name(name: str) -> Ablation:
+    """'no-visual-relevancy' -> Ablation(no_visual_relevancy=True); 'none' -> the full model."""
+    if name not in ablation_names():
+        raise ValueError(f"unknown ablation {name!r}; choose one of {', '.join(ablation_names())}")
+    return Ablation() if name == "none" else Ablation(**{name.replace("-", "_"): True})

@@ -67,6 +67,7 @@ class TopDownSample:
     | pick_yaw | float | tool yaw at pick (rad) |
     | place_delta | float | yaw_place - yaw_pick (rad) |
     | segmentation | (H, W) int64 or None | body ids (tests and diagnostics only) |
+    | dense | (D, H/f, W/f) float32 or None | dense CLIP patch features, the CLIPort-style input |
     """
 
     rgbd: torch.Tensor
@@ -76,6 +77,7 @@ class TopDownSample:
     pick_yaw: float
     place_delta: float
     segmentation: torch.Tensor | None = None
+    dense: torch.Tensor | None = None
 
 
 def augment(sample: TopDownSample, g: SE2) -> TopDownSample:
@@ -90,5 +92,9 @@ def augment(sample: TopDownSample, g: SE2) -> TopDownSample:
     seg = None
     if sample.segmentation is not None:  # nearest keeps ids intact; -1 (empty) is shifted to stay -1
         seg = warp((sample.segmentation[None, None] + 1).double(), g, mode="nearest")[0, 0].long() - 1
+    dense = None
+    if sample.dense is not None:  # a coarser grid with the same centre: only the shift scales
+        f = shape[0] / sample.dense.shape[-2]
+        dense = warp(sample.dense[None], SE2(g.theta, (g.shift[0] / f, g.shift[1] / f)))[0]
     return TopDownSample(maps[:4], maps[4:], move(sample.pick_uv), move(sample.place_uv),
-                         float(wrap_angle(sample.pick_yaw + g.theta)), sample.place_delta, seg)
+                         float(wrap_angle(sample.pick_yaw + g.theta)), sample.place_delta, seg, dense)

@@ -19,12 +19,20 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from tqdm.auto import tqdm
 
 from ..perception.geometry import wrap_angle
+from ..perception.observation import Observation
 from ..relevancy.language import parse_instruction
+from ..relevancy.patches import unpatchify
 from ..sim.dataset import Episode
 from .augment import SE2, TopDownSample, augment, random_se2
+
+
+DENSE_STRIDE = 4
+"""The dense CLIP input of the CLIPort-style baseline is kept at 1/4 of the top-down grid (80 x 40):
+fine enough to warp with the augmentation, coarse enough to store (1.6 MB per example at D = 128)."""
 
 
 @dataclass
@@ -41,25 +49,52 @@ class Example:
     source: tuple[str, int, int]
 
 
-def examples_from_episodes(episodes: list[Episode], extractor, progress: bool = True) -> list[Example]:
-    """Every step of every episode as an ``Example`` (relevancy from ``extractor.maps``)."""
+def dense_clip(extractor, obs: Observation, stride: int = DENSE_STRIDE) -> torch.Tensor:
+    """(D, H/stride, W/stride) float32: the top-down patch embeddings E_patch (D, m, n), spread to
+    pixels by inverse patchification (bilinear) and average-pooled to 1/stride, so that the grid is
+    aligned with the top-down maps and can be warped like them."""
+    patches = extractor.patch_embeddings(obs).top_down
+    full = unpatchify(patches.features(), patches.grid, "bilinear")  # (D, H, W)
+    return F.avg_pool2d(torch.from_numpy(full)[None], stride)[0]
+
+
+def observation_inputs(obs: Observation, instruction: str, task: str | None, extractor,
+                       relevancy: bool = True, dense: bool = False) -> tuple[dict, object]:
+    """The model inputs of one observation, the same for training and acting.
+
+    Returns ({rgbd (4, H, W), relevancy (2, H, W), text (2, D), dense (D, H/4, W/4) if asked},
+    the ``RelevancyMaps`` or None). Relevancy is ``extractor.maps`` of the parsed pick and place
+    phrases; a policy that does not read it (the baselines) gets an empty (0, H, W) tensor instead,
+    which skips the costly multi-view maps.
+    """
+    goals = parse_instruction(instruction, task)
+    maps = extractor.maps(obs, goals.pick, goals.place) if relevancy else None
+    h, w = obs.top_down.grid.shape
+    inputs = {"rgbd": torch.from_numpy(obs.top_down.rgbd()).permute(2, 0, 1).contiguous(),
+              "relevancy": torch.from_numpy(maps.stack()) if relevancy else torch.zeros(0, h, w),
+              "text": torch.from_numpy(np.stack([extractor.text_embedding(goals.pick),
+                                                 extractor.text_embedding(goals.place)])).float()}
+    if dense:
+        inputs["dense"] = dense_clip(extractor, obs)
+    return inputs, maps
+
+
+def examples_from_episodes(episodes: list[Episode], extractor, relevancy: bool = True, dense: bool = False,
+                           progress: bool = True) -> list[Example]:
+    """Every step of every episode as an ``Example`` (inputs from ``observation_inputs``; relevancy
+    and dense say which optional inputs the policy reads, see ``Policy.needs_relevancy``)."""
     examples = []
     for episode in tqdm(episodes, desc="relevancy maps", disable=not progress):
         task = episode.meta["task"]
         for t, (action, instruction) in enumerate(zip(episode.actions, episode.meta["instructions"])):
             obs = episode.observation(t)
-            goals = parse_instruction(instruction, task)
-            maps = extractor.maps(obs, goals.pick, goals.place)
+            inputs, _ = observation_inputs(obs, instruction, task, extractor, relevancy, dense)
             grid = obs.top_down.grid
-            pick_uv = np.array(grid.xy_to_pix(*action.pick.position[:2]))
-            place_uv = np.array(grid.xy_to_pix(*action.place.position[:2]))
-            seg = torch.from_numpy(obs.top_down.segmentation.astype(np.int64))
-            sample = TopDownSample(torch.from_numpy(obs.top_down.rgbd()).permute(2, 0, 1).contiguous(),
-                                   torch.from_numpy(maps.stack()), pick_uv, place_uv, float(action.pick.yaw),
-                                   float(wrap_angle(action.place.yaw - action.pick.yaw)), seg)
-            text = torch.from_numpy(np.stack([extractor.text_embedding(goals.pick),
-                                              extractor.text_embedding(goals.place)])).float()
-            examples.append(Example(sample, text, (task, episode.seed, t)))
+            sample = TopDownSample(inputs["rgbd"], inputs["relevancy"], np.array(grid.xy_to_pix(*action.pick.position[:2])),
+                                   np.array(grid.xy_to_pix(*action.place.position[:2])), float(action.pick.yaw),
+                                   float(wrap_angle(action.place.yaw - action.pick.yaw)),
+                                   torch.from_numpy(obs.top_down.segmentation.astype(np.int64)), inputs.get("dense"))
+            examples.append(Example(sample, inputs["text"], (task, episode.seed, t)))
     return examples
 
 
@@ -81,7 +116,7 @@ def make_batch(examples: list[Example], rng: np.random.Generator | None = None, 
                     s = moved
                     break
         samples.append(s)
-    return {
+    batch = {
         "rgbd": torch.stack([s.rgbd for s in samples]), "relevancy": torch.stack([s.relevancy for s in samples]),
         "text": torch.stack([ex.text for ex in examples]),
         "pick_uv": torch.tensor(np.stack([np.round(s.pick_uv) for s in samples]), dtype=torch.long),
@@ -89,6 +124,9 @@ def make_batch(examples: list[Example], rng: np.random.Generator | None = None, 
         "pick_yaw": torch.tensor([s.pick_yaw for s in samples]),
         "place_delta": torch.tensor([s.place_delta for s in samples]),
     }
+    if all(s.dense is not None for s in samples):
+        batch["dense"] = torch.stack([s.dense for s in samples])
+    return batch
 
 
 def _on_grid(sample: TopDownSample, shape) -> bool:
@@ -96,4 +134,4 @@ def _on_grid(sample: TopDownSample, shape) -> bool:
     return all(0 <= round(uv[0]) < h and 0 <= round(uv[1]) < w for uv in (sample.pick_uv, sample.place_uv))
 
 
-__all__ = ["SE2", "Example", "examples_from_episodes", "make_batch"]
+__all__ = ["SE2", "Example", "dense_clip", "examples_from_episodes", "make_batch", "observation_inputs"]

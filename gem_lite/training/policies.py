@@ -1,13 +1,19 @@
 """Trainable policies: a pick module and a place module with one loss and one ``act``.
 
-Each policy exposes the same three methods, so the trainer, the agent and the CLI treat GEM and
-the baselines alike:
+GEM and the two Table I baselines share this interface, so the trainer, the agent and the CLI
+treat them alike. A policy only says how to get its two maps from a batch (keys of
+``data.make_batch``); everything else lives once in ``Policy``:
 
     loss(batch) -> (scalar, {"pick": float, "place": float})   cross-entropy over each whole map
-    act(rgbd, text, relevancy, heightmap, grid) -> Action       argmax of both maps
+    maps(inputs) -> (pick (n, H, W), place (n, H, W))            of one sample, place at the pick argmax
+    act(inputs, heightmap, grid) -> Action                      argmax of both maps
     describe() -> dict                                          what a checkpoint must match
 
-Batch keys are those of ``data.make_batch``.
+| policy | pick map | place map | extra input |
+|---|---|---|---|
+| ``gem`` | language steerable kernel on UNet features x R^pick | rotated pick crop of features x R^place | relevancy |
+| ``transporter-lan`` | UNet(o, l) logits, one bin | query UNet on n rotated RGB-D crops | - |
+| ``cliport`` | two-stream (RGB-D + dense CLIP) logits, one bin | two-stream key and query | dense CLIP |
 """
 from __future__ import annotations
 
@@ -15,7 +21,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..models import PickConfig, PickModule, PlaceConfig, PlaceModule, action_map_loss, maps_to_action
+from ..models import (Ablation, BaselineConfig, CLIPortPick, CLIPortPlace, PickConfig, PickModule, PlaceConfig,
+                      PlaceModule, TransporterLanPick, TransporterLanPlace, action_map_loss, decode_action,
+                      maps_to_action)
+from ..models.core import to_action_grid
 from ..perception.geometry import DEFAULT_GRID, Grid
 
 
@@ -24,38 +33,146 @@ def yaw_bins(yaw: torch.Tensor, n: int) -> torch.Tensor:
     return torch.round(torch.remainder(yaw, 2 * np.pi) / (2 * np.pi / n)).long() % n
 
 
-class GemPolicy(nn.Module):
-    """GEM: ``PickModule`` (language steerable kernel) + ``PlaceModule`` (rotated pick crop)."""
+class Policy(nn.Module):
+    """Base class: subclasses set ``kind``, ``needs_dense``, ``self.pick``, ``self.place`` and
+    implement ``pick_logits`` / ``place_logits`` on native (stride-s) maps."""
 
-    kind = "gem"
+    kind = "policy"
+    needs_relevancy = False  # whether batches must carry the relevancy maps R^pick, R^place
+    needs_dense = False  # whether batches must carry the dense CLIP grid (data.dense_clip)
 
-    def __init__(self, pick: PickConfig, place: PlaceConfig, backend: str):
+    def __init__(self, backend: str):
         super().__init__()
-        if pick.text_dim != place.text_dim:
-            raise ValueError(f"pick and place text_dim differ ({pick.text_dim} vs {place.text_dim})")
-        self.pick, self.place, self.backend = PickModule(pick), PlaceModule(place), backend
+        self.backend = backend
+
+    def pick_logits(self, batch: dict) -> torch.Tensor:
+        """(B, n_pick, H/s, W/s) native pick logits."""
+        raise NotImplementedError
+
+    def place_logits(self, batch: dict, pick_uv: torch.Tensor) -> torch.Tensor:
+        """(B, n_place, H/s, W/s) native place logits given the (B, 2) full-resolution pick pixels."""
+        raise NotImplementedError
 
     def describe(self) -> dict:
         return {"kind": self.kind, "backend": self.backend, "pick": self.pick.config.to_dict(),
                 "place": self.place.config.to_dict()}
 
     def loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        rgbd, text, rel = batch["rgbd"], batch["text"], batch["relevancy"]
         pc, qc = self.pick.config, self.place.config
-        pick = action_map_loss(self.pick.logits(rgbd, text[:, 0], rel[:, 0]), batch["pick_uv"],
-                               yaw_bins(batch["pick_yaw"], pc.n_rotations), pc.map_stride)
-        place = action_map_loss(self.place.logits(rgbd, text[:, 1], rel[:, 1], batch["pick_uv"]), batch["place_uv"],
+        pick = action_map_loss(self.pick_logits(batch), batch["pick_uv"], yaw_bins(batch["pick_yaw"], self.pick_bins),
+                               pc.map_stride)
+        place = action_map_loss(self.place_logits(batch, batch["pick_uv"]), batch["place_uv"],
                                 yaw_bins(batch["place_delta"], qc.n_rotations), qc.map_stride)
         return pick + place, {"pick": pick.item(), "place": place.item()}
 
+    @property
+    def pick_bins(self) -> int:
+        """Rotation bins of the pick map (1 for the baselines: a suction pick has no angle)."""
+        c = self.pick.config
+        return getattr(c, "pick_rotations", None) or c.n_rotations
+
     @torch.no_grad()
-    def act(self, rgbd: torch.Tensor, text: torch.Tensor, relevancy: torch.Tensor, heightmap: np.ndarray,
-            grid: Grid = DEFAULT_GRID):
-        """One sample: rgbd (1, 4, H, W), text (1, 2, D), relevancy (1, 2, H, W) -> ``Action``."""
+    def maps(self, inputs: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """One sample's inputs (each key with a leading batch dim of 1) -> the full-resolution
+        pick map (n_pick, H, W) and the place map (n, H, W) conditioned on the pick argmax."""
         self.eval()
-        pick_map = self.pick(rgbd, text[:, 0], relevancy[:, 0])[0]  # (n, H, W)
-        flat = int(pick_map.flatten().argmax())
-        h, w = pick_map.shape[-2:]
-        pick_uv = torch.tensor([[(flat % (h * w)) // w, flat % w]])
-        place_map = self.place(rgbd, text[:, 1], relevancy[:, 1], pick_uv)[0]
-        return maps_to_action(pick_map, place_map, heightmap, grid)
+        pick = to_action_grid(self.pick_logits(inputs), self.pick.config.map_stride)[0]
+        u, v, _ = decode_action(pick)
+        pick_uv = torch.tensor([[u, v]], device=pick.device)
+        place = to_action_grid(self.place_logits(inputs, pick_uv), self.place.config.map_stride)[0]
+        return pick, place
+
+    def act(self, inputs: dict, heightmap: np.ndarray, grid: Grid = DEFAULT_GRID):
+        """One sample -> the simulator's ``Action`` (argmax of both maps, see models.actions)."""
+        return maps_to_action(*self.maps(inputs), heightmap, grid)
+
+
+class GemPolicy(Policy):
+    """GEM: ``PickModule`` (language steerable kernel) + ``PlaceModule`` (rotated pick crop)."""
+
+    kind = "gem"
+    needs_relevancy = True
+
+    def __init__(self, pick: PickConfig, place: PlaceConfig, backend: str):
+        super().__init__(backend)
+        if pick.text_dim != place.text_dim:
+            raise ValueError(f"pick and place text_dim differ ({pick.text_dim} vs {place.text_dim})")
+        self.pick, self.place = PickModule(pick), PlaceModule(place)
+
+    def pick_logits(self, batch):
+        return self.pick.logits(batch["rgbd"], batch["text"][:, 0], batch["relevancy"][:, 0])
+
+    def place_logits(self, batch, pick_uv):
+        return self.place.logits(batch["rgbd"], batch["text"][:, 1], batch["relevancy"][:, 1], pick_uv)
+
+
+class TransporterLanPolicy(Policy):
+    """Transporter-Lan (Table I): text at the UNet bottleneck, no relevancy, no steerable kernel."""
+
+    kind = "transporter-lan"
+
+    def __init__(self, config: BaselineConfig, backend: str):
+        super().__init__(backend)
+        self.pick, self.place = TransporterLanPick(config), TransporterLanPlace(config)
+
+    def pick_logits(self, batch):
+        return self.pick.logits(batch["rgbd"], batch["text"][:, 0])
+
+    def place_logits(self, batch, pick_uv):
+        return self.place.logits(batch["rgbd"], batch["text"][:, 1], None, pick_uv)
+
+
+class CLIPortPolicy(Policy):
+    """CLIPort-style two-stream model (Table I): dense CLIP patch features instead of relevancy."""
+
+    kind = "cliport"
+    needs_dense = True
+
+    def __init__(self, config: BaselineConfig, backend: str):
+        super().__init__(backend)
+        self.pick, self.place = CLIPortPick(config), CLIPortPlace(config)
+
+    def pick_logits(self, batch):
+        return self.pick.logits(batch["rgbd"], batch["text"][:, 0], _dense(batch))
+
+    def place_logits(self, batch, pick_uv):
+        return self.place.logits(batch["rgbd"], batch["text"][:, 1], _dense(batch), pick_uv)
+
+
+def _dense(batch: dict) -> torch.Tensor:
+    if "dense" not in batch:
+        raise ValueError("the CLIPort-style policy needs the dense CLIP grid: build examples with dense=True")
+    return batch["dense"]
+
+
+POLICIES = ("gem", "transporter-lan", "cliport")
+
+
+def make_policy(kind: str, text_dim: int, backend: str, ablation: Ablation = Ablation(),
+                n_rotations: int = 16) -> Policy:
+    """A fresh policy of ``kind`` at the kit's CPU defaults. ``ablation`` (Table III) applies to GEM only."""
+    if kind == "gem":
+        return GemPolicy(PickConfig(text_dim=text_dim, n_rotations=n_rotations, ablation=ablation),
+                         PlaceConfig(text_dim=text_dim, n_rotations=n_rotations, ablation=ablation), backend)
+    if ablation != Ablation():
+        raise ValueError(f"ablations are switches of GEM; the {kind!r} baseline takes none")
+    config = BaselineConfig(text_dim=text_dim, clip_dim=text_dim, n_rotations=n_rotations)
+    if kind == "transporter-lan":
+        return TransporterLanPolicy(config, backend)
+    if kind == "cliport":
+        return CLIPortPolicy(config, backend)
+    raise ValueError(f"unknown model {kind!r}; choose one of {', '.join(POLICIES)}")
+
+
+def policy_from_description(description: dict) -> Policy:
+    """Rebuild a policy (untrained) from ``describe()``, e.g. to load a checkpoint."""
+    kind, backend = description["kind"], description["backend"]
+    if kind == "gem":
+        return GemPolicy(PickConfig.from_dict(description["pick"]), PlaceConfig.from_dict(description["place"]),
+                         backend)
+    config = BaselineConfig.from_dict(description["pick"])
+    if kind == "transporter-lan":
+        return TransporterLanPolicy(config, backend)
+    if kind == "cliport":
+        return CLIPortPolicy(config, backend)
+    raise ValueError(f"unknown model {kind!r} in the checkpoint; known: {', '.join(POLICIES)}")

@@ -13,6 +13,7 @@ Checkpoint (``torch.save`` of plain tensors and dicts; loads with ``weights_only
 | step | optimiser steps done |
 | rng | numpy bit-generator state of the batch sampler |
 | history | list of {step, loss, val_loss} |
+| run | the caller's record of the run (``training.run``: tasks, demos, relevancy, crop database) |
 """
 from __future__ import annotations
 
@@ -33,7 +34,9 @@ class TrainConfig(ConfigBase):
     """steps: optimiser steps. batch_size: examples per step (> 1: no batch-size-1 assumption).
     lr: Adam learning rate (the benchmark's 1e-4 is for 200k steps; few-shot CPU runs need more).
     val_every / checkpoint_every: steps between validations and checkpoints (0 = never).
-    augment: random SE(2) per example. max_shift: cells. seed: batch order and augmentation."""
+    augment: random SE(2) per example. max_shift: cells. seed: batch order and augmentation.
+    grad_clip: max global gradient norm (0 = off); the correlation logits are unnormalised, and
+    without clipping a few-example run spikes (loss 1.3 -> 31 in one step, measured at lr 3e-3)."""
 
     steps: int = 1000
     batch_size: int = 8
@@ -43,6 +46,7 @@ class TrainConfig(ConfigBase):
     augment: bool = True
     max_shift: float = 20.0
     seed: int = 0
+    grad_clip: float = 10.0
 
 
 class CheckpointMismatchError(ValueError):
@@ -50,13 +54,16 @@ class CheckpointMismatchError(ValueError):
 
 
 class Trainer:
-    """Trains ``policy`` on ``examples``; ``val_examples`` (optional) give the validation loss."""
+    """Trains ``policy`` on ``examples``; ``val_examples`` (optional) give the validation loss.
+    run: saved with every checkpoint and compared on resume (a checkpoint of another run is refused)."""
 
     def __init__(self, policy: torch.nn.Module, examples: list[Example], config: TrainConfig = TrainConfig(),
-                 val_examples: list[Example] | None = None, checkpoint: str | Path | None = None):
+                 val_examples: list[Example] | None = None, checkpoint: str | Path | None = None,
+                 run: dict | None = None, device: str | torch.device = "cpu"):
         if not examples:
             raise ValueError("no training examples: collect demonstrations first (gem-lite collect)")
-        self.policy, self.examples, self.config = policy, examples, config
+        self.device = torch.device(device)
+        self.policy, self.examples, self.config, self.run = policy.to(self.device), examples, config, run
         self.val_examples = val_examples or []
         self.checkpoint = Path(checkpoint) if checkpoint else None
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=config.lr)
@@ -100,12 +107,14 @@ class Trainer:
                               replace=len(self.examples) < self.config.batch_size)
         batch = make_batch([self.examples[i] for i in idx], self.rng if self.config.augment else None,
                            self.config.max_shift)
-        loss, _ = self.policy.loss(batch)
+        loss, _ = self.policy.loss(self._to_device(batch))
         if not torch.isfinite(loss):
             raise FloatingPointError(f"the loss became {loss.item()} at step {self.step + 1}; lower the learning "
                                      f"rate (now {self.config.lr}) or check the inputs for NaN")
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if self.config.grad_clip:
+            torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.config.grad_clip)
         self.optimizer.step()
         return float(loss.item())
 
@@ -116,14 +125,17 @@ class Trainer:
         losses = []
         for start in range(0, len(self.val_examples), batch_size):
             chunk = self.val_examples[start:start + batch_size]
-            losses.append(float(self.policy.loss(make_batch(chunk))[0]) * len(chunk))
+            losses.append(float(self.policy.loss(self._to_device(make_batch(chunk)))[0]) * len(chunk))
         return sum(losses) / len(self.val_examples)
+
+    def _to_device(self, batch: dict) -> dict:
+        return {k: v.to(self.device) for k, v in batch.items()}
 
     # ----- checkpoints -----------------------------------------------------------------------
     def state(self) -> dict:
         return {"model": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "config": asdict(self.config), "policy": self.policy.describe(), "step": self.step,
-                "rng": self.rng.bit_generator.state, "history": self.history}
+                "rng": self.rng.bit_generator.state, "history": self.history, "run": self.run}
 
     def save(self) -> Path | None:
         """Write the checkpoint atomically (no-op without a checkpoint path)."""
@@ -138,15 +150,23 @@ class Trainer:
         if path is None or not path.exists():
             return False
         state = torch.load(path, weights_only=True, map_location="cpu")
-        mine, theirs = self.policy.describe(), state.get("policy", {})
-        if mine != theirs:
-            diff = {k: (theirs.get(k), mine.get(k)) for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k)}
-            raise CheckpointMismatchError(f"checkpoint {path} does not match this model: (checkpoint, model) = {diff}")
+        for what, mine, theirs in (("model", self.policy.describe(), state.get("policy", {})),
+                                   ("run", _comparable(self.run), _comparable(state.get("run")))):
+            if mine != theirs:
+                diff = {k: (theirs.get(k), mine.get(k)) for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k)}
+                raise CheckpointMismatchError(f"checkpoint {path} does not match this {what}: (checkpoint, now) = "
+                                              f"{diff}; use another checkpoint path or delete this one")
         self.policy.load_state_dict(state["model"])
+        self.policy.to(self.device)
         self.optimizer.load_state_dict(state["optimizer"])
         self.step, self.history = int(state["step"]), list(state["history"])
         self.rng.bit_generator.state = state["rng"]
         return True
+
+
+def _comparable(run: dict | None) -> dict:
+    """The run record without its crop database (rebuilt on resume: equal values, new tensors)."""
+    return {k: v for k, v in (run or {}).items() if k != "database"}
 
 
 def learning_curve(history: list[dict], window: int = 20) -> tuple[np.ndarray, np.ndarray]:

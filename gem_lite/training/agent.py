@@ -1,0 +1,124 @@
+"""The agent: (observation, instruction) -> a pick pose and a place pose for the simulator.
+
+An ``Agent`` is a trained policy plus the relevancy extractor it was trained with (backend,
+ablation-dependent ``RelevancyConfig``, crop database of the training demonstrations). It computes
+exactly the inputs training saw (``data.observation_inputs``), takes the argmax of the pick map,
+then of the place map conditioned on that pick, and turns both into tool poses
+(``models.maps_to_action``). It is a ``sim.rollout`` policy: ``agent(obs, info) -> Action``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..models import Ablation, maps_to_action
+from ..relevancy.backends import load_backend
+from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
+from ..relevancy.visual import CropDatabase
+from ..sim.primitives import Action
+from ..sim.tasks import make_task
+from .data import observation_inputs
+from .policies import Policy, policy_from_description
+from .trainer import CheckpointMismatchError
+
+
+@dataclass
+class Decision:
+    """Everything behind one action (notebooks and the playground draw these).
+
+    inputs: the model inputs, each with a batch dim of 1. relevancy: the maps (None for the
+    baselines). pick_map: (n_pick, H, W) logits. place_map: (n, H, W) logits, given the pick.
+    """
+
+    inputs: dict
+    relevancy: RelevancyMaps | None
+    pick_map: torch.Tensor
+    place_map: torch.Tensor
+    action: Action
+
+
+def relevancy_config(ablation: Ablation) -> RelevancyConfig:
+    """The kit's relevancy settings with the Table III relevancy switches of ``ablation`` applied."""
+    return RelevancyConfig(multi_view=ablation.relevancy_views == "multi", use_visual=ablation.use_visual_relevancy)
+
+
+def task_family(task: str) -> str:
+    """'put-block-in-bowl-unseen-colors' -> 'put-block-in-bowl' (a model trained on one variant
+    may be evaluated on the others: that is the seen/unseen test)."""
+    return make_task(task).name
+
+
+class Agent:
+    """policy + extractor (see the module docstring). tasks: the tasks it was trained on."""
+
+    def __init__(self, policy: Policy, extractor: RelevancyExtractor, tasks: tuple[str, ...] = ()):
+        self.policy, self.extractor, self.tasks = policy, extractor, tuple(tasks)
+        self.device = next(policy.parameters()).device
+
+    def check_task(self, task: str) -> None:
+        """Raise if ``task`` is not (a variant of) a task this agent was trained on."""
+        trained = {task_family(t) for t in self.tasks}
+        if self.tasks and task_family(task) not in trained:
+            raise ValueError(f"this model was trained on {', '.join(self.tasks)}, not on {task!r}; "
+                             f"train one for it with gem-lite train --task {task}")
+
+    def decide(self, obs, instruction: str, task: str | None = None) -> Decision:
+        """The maps and the action for ``instruction`` in observation ``obs``."""
+        p = self.policy
+        inputs, maps = observation_inputs(obs, instruction, task, self.extractor, p.needs_relevancy, p.needs_dense)
+        inputs = {k: v[None].to(self.device) for k, v in inputs.items()}
+        pick_map, place_map = p.maps(inputs)
+        action = maps_to_action(pick_map.cpu(), place_map.cpu(), obs.top_down.heightmap, obs.top_down.grid)
+        return Decision(inputs, maps, pick_map.cpu(), place_map.cpu(), action)
+
+    def __call__(self, obs, info: dict) -> Action:
+        self.check_task(info["task"])
+        return self.decide(obs, info["instruction"], info["task"]).action
+
+
+def database_to_state(db: CropDatabase | None) -> dict | None:
+    """A crop database as checkpoint-safe values (tensors, strings), or None."""
+    if db is None:
+        return None
+    return {"backend": db.backend, "embed_dim": db.embed_dim, "crop_size": db.crop_size,
+            "crops": torch.from_numpy(db.crops), "text_embeddings": torch.from_numpy(db.text_embeddings),
+            "image_embeddings": torch.from_numpy(db.image_embeddings), "phrases": list(db.phrases)}
+
+
+def database_from_state(state: dict | None) -> CropDatabase | None:
+    if state is None:
+        return None
+    arrays = {k: state[k].numpy() for k in ("crops", "text_embeddings", "image_embeddings")}
+    return CropDatabase(state["backend"], int(state["embed_dim"]), int(state["crop_size"]),
+                        phrases=list(state["phrases"]), **arrays)
+
+
+def load_agent(path: str | Path, device: str = "cpu", backend=None) -> Agent:
+    """Rebuild the agent saved by ``training.run.train`` (policy weights, relevancy settings,
+    crop database). Raises FileNotFoundError / CheckpointMismatchError with what to do."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no checkpoint at {path}: train one with gem-lite train ... --out {path}")
+    state = torch.load(path, weights_only=True, map_location="cpu")
+    if "run" not in state:
+        raise CheckpointMismatchError(f"{path} is a bare trainer checkpoint without the run record "
+                                      "(tasks, relevancy, crop database); train with gem-lite train")
+    policy = policy_from_description(state["policy"])
+    try:
+        policy.load_state_dict(state["model"])
+    except RuntimeError as err:
+        raise CheckpointMismatchError(f"{path}: the weights do not fit the model it describes ({err})") from err
+    policy.to(device)
+    run = state["run"]
+    backend = backend or load_backend(state["policy"]["backend"], device)
+    if backend.name != state["policy"]["backend"]:
+        raise CheckpointMismatchError(f"{path} was trained with relevancy backend {state['policy']['backend']!r}, "
+                                      f"not {backend.name!r}")
+    extractor = RelevancyExtractor(backend, RelevancyConfig(**run["relevancy"]), database_from_state(run["database"]))
+    return Agent(policy, extractor, tuple(run["tasks"]))
+
+
+__all__ = ["Agent", "Decision", "load_agent", "relevancy_config", "task_family"]

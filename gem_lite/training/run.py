@@ -1,0 +1,113 @@
+"""One training run from stored demonstrations to a self-contained checkpoint, and its evaluation.
+
+    train(spec, data, out)          demos -> relevancy + examples -> Trainer -> out (resumes if out exists)
+    evaluate_checkpoint(out, ...)   load_agent(out) -> sim.rollout.evaluate on seeded episodes
+
+The checkpoint carries everything evaluation needs besides the simulator: the policy, the
+relevancy settings (with the ablation's switches), and the crop database built from the training
+demonstrations, so evaluation never reads the training data again.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+
+from ..models import ablation_from_name
+from ..relevancy.backends import load_backend
+from ..relevancy.extractor import RelevancyExtractor
+from ..relevancy.visual import database_from_episodes
+from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes
+from ..sim.rollout import EvalResult, collect, evaluate
+from ..sim.tasks import make_task
+from .agent import database_to_state, load_agent, relevancy_config
+from .data import examples_from_episodes
+from .policies import make_policy
+from .trainer import TrainConfig, Trainer
+
+
+@dataclass(frozen=True)
+class TrainSpec:
+    """What to train. tasks: one (single-task) or several (GEM-multi: one model, examples of all
+    tasks pooled). n_demos: training demonstrations per task (the first ones by seed). model:
+    gem | transporter-lan | cliport. ablation: ``models.ablation_names()`` (GEM only).
+    n_val: validation demonstrations per task (collected on val seeds when missing)."""
+
+    tasks: tuple[str, ...] = ("put-block-in-bowl-seen-colors",)
+    n_demos: int = 10
+    model: str = "gem"
+    ablation: str = "none"
+    backend: str = "tiny-sim"
+    n_val: int = 4
+
+    def __post_init__(self):
+        if not self.tasks:
+            raise ValueError("give at least one task to train on")
+        for task in self.tasks:
+            make_task(task)  # unknown names raise, listing the valid ones
+        if self.n_demos < 1:
+            raise ValueError(f"n_demos must be at least 1, got {self.n_demos}")
+        ablation_from_name(self.ablation)
+
+
+def training_demos(data: str | Path, task: str, n: int) -> list[Episode]:
+    """The first ``n`` stored train demonstrations of ``task``; clear errors when there are fewer."""
+    folder = episode_dir(data, task, "train")
+    collect_hint = f"gem-lite collect --task {task} --split train --n {n} --data {data}"
+    if not folder.is_dir():
+        raise FileNotFoundError(f"no demonstrations of {task} in {data} (missing {folder}); run {collect_hint}")
+    if not list_episodes(folder):
+        raise FileNotFoundError(f"{folder} holds no demonstrations; run {collect_hint}")
+    episodes = load_episodes(folder)
+    if len(episodes) < n:
+        raise ValueError(f"asked for {n} demonstrations of {task} but {folder} holds only {len(episodes)}; "
+                         f"collect more with {collect_hint} (collection resumes)")
+    return sorted(episodes, key=lambda e: e.seed)[:n]
+
+
+def validation_demos(data: str | Path, task: str, n: int, progress: bool = True) -> list[Episode]:
+    """``n`` demonstrations on val seeds, collected into ``data`` on first use (a few seconds each)."""
+    if n <= 0:
+        return []
+    collect(task, "val", n, data, progress=progress)
+    return sorted(load_episodes(episode_dir(data, task, "val")), key=lambda e: e.seed)[:n]
+
+
+def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfig = TrainConfig(),
+          device: str = "cpu", progress: bool = True) -> Trainer:
+    """Train ``spec`` on the demonstrations in ``data`` into checkpoint ``out`` (see module docstring).
+    An existing ``out`` of the same run is resumed; of another run, refused. Returns the trainer."""
+    train_eps = [ep for task in spec.tasks for ep in training_demos(data, task, spec.n_demos)]
+    val_eps = [ep for task in spec.tasks for ep in validation_demos(data, task, spec.n_val, progress)]
+
+    ablation = ablation_from_name(spec.ablation)
+    backend = load_backend(spec.backend, device)
+    rel_config = relevancy_config(ablation)
+    database = database_from_episodes(backend, train_eps) if rel_config.use_visual else None
+    extractor = RelevancyExtractor(backend, rel_config, database)
+
+    torch.manual_seed(config.seed)  # the initial weights
+    policy = make_policy(spec.model, backend.embed_dim, backend.name, ablation)
+    needs = {"relevancy": policy.needs_relevancy, "dense": policy.needs_dense, "progress": progress}
+    examples = examples_from_episodes(train_eps, extractor, **needs)
+    val_examples = examples_from_episodes(val_eps, extractor, **needs)
+
+    run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
+           "train_seeds": [ep.seed for ep in train_eps], "database": database_to_state(database)}
+    trainer = Trainer(policy, examples, config, val_examples, out, run, device)
+    if trainer.resume() and progress:
+        print(f"resuming {out} at step {trainer.step}")
+    trainer.train(progress)
+    return trainer
+
+
+def evaluate_checkpoint(ckpt: str | Path, task: str, split: str = "test", n_episodes: int = 50,
+                        first_seed: int | None = None, device: str = "cpu", progress: bool = True) -> EvalResult:
+    """Score the agent in ``ckpt`` on ``n_episodes`` seeded episodes of ``task`` (100 x mean reward)."""
+    agent = load_agent(ckpt, device)
+    agent.check_task(task)  # before the first episode, not in the middle of the run
+    return evaluate(agent, task, split, n_episodes, first_seed, progress=progress)
+
+
+__all__ = ["TrainSpec", "evaluate_checkpoint", "train", "training_demos", "validation_demos"]

@@ -1,0 +1,145 @@
+"""The agent and the training run: labels round-trip to the oracle's poses, every model acts,
+checkpoints are self-contained and refuse the wrong model, bad input gets a clear error, and a
+short training beats an untrained model on held-out seeds."""
+import numpy as np
+import pytest
+import torch
+
+from gem_lite.cli import main
+from gem_lite.models import Ablation, maps_to_action
+from gem_lite.relevancy.backends import load_backend
+from gem_lite.relevancy.extractor import RelevancyExtractor
+from gem_lite.sim.dataset import episode_dir, load_episodes
+from gem_lite.sim.rollout import collect, evaluate
+from gem_lite.training.agent import Agent, load_agent, relevancy_config
+from gem_lite.training.data import examples_from_episodes, make_batch
+from gem_lite.training.policies import POLICIES, make_policy, yaw_bins
+from gem_lite.training.run import TrainSpec, train
+from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig
+
+TASK = "put-block-in-bowl-seen-colors"
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("agent")
+    collect(TASK, "train", 4, root, progress=False)
+    collect(TASK, "val", 4, root, progress=False)  # train() finds them and collects nothing
+    return root
+
+
+@pytest.fixture(scope="module")
+def episodes(data):
+    return load_episodes(episode_dir(data, TASK, "train"))
+
+
+@pytest.fixture(scope="module")
+def extractor():
+    return RelevancyExtractor(load_backend("tiny-sim"))
+
+
+def one_hot_map(n, uv, i, shape=(320, 160)):
+    m = torch.zeros(n, *shape)
+    m[i, uv[0], uv[1]] = 1.0
+    return m
+
+
+def test_labels_round_trip_to_the_oracles_action(episodes, extractor):
+    """label (pixel, bin) -> one-hot maps -> maps_to_action gives the oracle's poses back: xy within
+    half a cell diagonal, yaw within half a bin, and the place yaw keeps the pick yaw's offset."""
+    examples = examples_from_episodes(episodes, extractor, progress=False)
+    n, cell = 16, 0.003125
+    for ex, action in zip(examples, [a for ep in episodes for a in ep.actions]):
+        b = make_batch([ex])
+        pick_bin, place_bin = yaw_bins(b["pick_yaw"], n).item(), yaw_bins(b["place_delta"], n).item()
+        obs_height = ex.sample.rgbd[3].numpy()
+        decoded = maps_to_action(one_hot_map(n, b["pick_uv"][0], pick_bin), one_hot_map(n, b["place_uv"][0], place_bin),
+                                 obs_height)
+        for got, want in ((decoded.pick, action.pick), (decoded.place, action.place)):
+            assert np.hypot(*(np.array(got.position[:2]) - want.position[:2])) <= cell / np.sqrt(2) + 1e-9
+            err = (got.yaw - want.yaw + np.pi) % (2 * np.pi) - np.pi
+            assert abs(err) <= np.pi / n + 1e-6, (got, want)
+        assert abs(decoded.pick.position[2] - action.pick.position[2]) < 0.01  # height from the heightmap
+
+
+@pytest.mark.parametrize("kind", POLICIES)
+def test_every_model_turns_an_observation_into_an_action(kind, episodes, extractor):
+    torch.manual_seed(0)
+    policy = make_policy(kind, extractor.backend.embed_dim, extractor.backend.name)
+    agent = Agent(policy, extractor, (TASK,))
+    obs, instruction = episodes[0].observation(0), episodes[0].meta["instructions"][0]
+    decision = agent.decide(obs, instruction, TASK)
+    assert decision.place_map.shape == (16, 320, 160)
+    assert decision.pick_map.shape[1:] == (320, 160)
+    assert (decision.relevancy is not None) == (kind == "gem")  # baselines skip the relevancy maps
+    x, y, _ = decision.action.pick.position
+    (x0, x1), (y0, y1) = obs.top_down.grid.bounds[:2]
+    assert x0 <= x <= x1 and y0 <= y <= y1
+    # the place map is conditioned on the pick argmax: another pick gives another place map
+    other = policy.place_logits(decision.inputs, torch.tensor([[10, 10]]))
+    assert not torch.allclose(other, policy.place_logits(decision.inputs, torch.tensor([[300, 150]])))
+
+
+def test_ablations_switch_the_relevancy_inputs_and_are_gem_only():
+    assert relevancy_config(Ablation(no_multiview_relevancy=True)).multi_view is False
+    assert relevancy_config(Ablation(no_visual_relevancy=True)).use_visual is False
+    assert relevancy_config(Ablation()).multi_view and relevancy_config(Ablation()).use_visual
+    with pytest.raises(ValueError, match="switches of GEM"):
+        make_policy("cliport", 128, "tiny-sim", Ablation(no_relevancy=True))
+    with pytest.raises(ValueError, match="unknown model"):
+        make_policy("cliport-lite", 128, "tiny-sim")
+
+
+def small_config(steps, **kw):
+    return TrainConfig(steps=steps, batch_size=4, lr=3e-3, val_every=max(steps // 2, 1), checkpoint_every=0, **kw)
+
+
+def test_checkpoint_is_self_contained_and_resumes(data, tmp_path):
+    ckpt = tmp_path / "gem.ckpt"
+    spec = TrainSpec((TASK,), n_demos=2, n_val=2)
+    first = train(spec, data, ckpt, small_config(2), progress=False)
+    assert any("val_loss" in h for h in first.history)
+    again = train(spec, data, ckpt, small_config(3), progress=False)  # resumes at 2, runs one more
+    assert again.step == 3 and len(again.history) == 3 and again.history[:2] == first.history
+
+    agent = load_agent(ckpt)
+    demos = sorted(load_episodes(episode_dir(data, TASK, "train")), key=lambda e: e.seed)[:2]
+    assert len(agent.extractor.database) == 2 * sum(len(ep.actions) for ep in demos)  # a pick and a place event per step
+    inputs = agent.decide(demos[0].observation(0), demos[0].meta["instructions"][0], TASK).inputs
+    assert torch.allclose(agent.policy.pick_logits(inputs), again.policy.eval().pick_logits(inputs), atol=1e-5)
+
+    with pytest.raises(CheckpointMismatchError, match="n_demos"):
+        train(TrainSpec((TASK,), n_demos=3, n_val=2), data, ckpt, small_config(4), progress=False)
+    with pytest.raises(CheckpointMismatchError, match="kind"):
+        train(TrainSpec((TASK,), n_demos=2, n_val=2, model="transporter-lan"), data, ckpt, small_config(4),
+              progress=False)
+
+
+def test_bad_training_input_gets_a_clear_error(data, tmp_path, capsys):
+    args = ["train", "--task", TASK, "--data", str(data), "--out", str(tmp_path / "x.ckpt"), "--steps", "1"]
+    assert main(args + ["--demos", "9"]) == 2
+    assert "asked for 9 demonstrations" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    (empty / f"{TASK}-train").mkdir(parents=True)
+    assert main(["train", "--task", TASK, "--data", str(empty), "--out", str(tmp_path / "y.ckpt"), "--demos", "1"]) == 2
+    assert "holds no demonstrations" in capsys.readouterr().err
+    assert main(["evaluate", "--ckpt", str(tmp_path / "missing.ckpt"), "--task", TASK]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown ablation"):
+        TrainSpec(ablation="no-brain")
+
+
+def test_short_training_beats_an_untrained_model_on_held_out_seeds(data, tmp_path):
+    """4 demos, 150 steps of a full-size GEM: it must pick and place better than its own untrained
+    initialisation on 6 val seeds it never saw (measured: trained 83, untrained 0)."""
+    ckpt = tmp_path / "gem.ckpt"
+    config = small_config(150)
+    trainer = train(TrainSpec((TASK,), n_demos=4, n_val=2), data, ckpt, config, progress=False)
+    trained = load_agent(ckpt)
+    torch.manual_seed(config.seed)
+    untrained = Agent(make_policy("gem", 128, "tiny-sim"), trained.extractor, (TASK,))
+    seeds = dict(first_seed=1001)  # val-split seeds beyond the 2 used for validation
+    score = evaluate(trained, TASK, "val", 6, progress=False, **seeds).score
+    baseline = evaluate(untrained, TASK, "val", 6, progress=False, **seeds).score
+    assert trainer.history[-1]["loss"] < trainer.history[0]["loss"]
+    assert score >= 50 and score > baseline + 25, (score, baseline)
