@@ -39,11 +39,11 @@ def run_one(model: str, n_demos: int, args, data: Path, results: dict) -> dict:
     if done and done["steps"] == args.steps and done["episodes"] == args.episodes:
         return done
     ckpt = args.out / f"{key}.ckpt"
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     trainer = train(TrainSpec((f"{TASK}-seen-colors",), n_demos, model, n_val=args.val_demos), data, ckpt,
                     TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed))
-    entry = {"train_s": time.perf_counter() - t0, "steps": trainer.step, "episodes": args.episodes,
-             "final_loss": trainer.history[-1]["loss"], "scores": {}, "eval_s": {}}
+    entry = {"train_s": time.perf_counter() - t0, "train_cpu_s": time.process_time() - c0, "steps": trainer.step,
+             "episodes": args.episodes, "final_loss": trainer.history[-1]["loss"], "scores": {}, "eval_s": {}}
     for variant in VARIANTS:
         t0 = time.perf_counter()
         result = evaluate_checkpoint(ckpt, f"{TASK}-{variant}", "test", args.episodes)
@@ -54,11 +54,13 @@ def run_one(model: str, n_demos: int, args, data: Path, results: dict) -> dict:
     return entry
 
 
-def table(results: dict, demos: list[int], models: list[str], episodes: int) -> str:
-    lines = [f"put-block-in-bowl, {episodes} test episodes per cell (score = 100 x mean reward); "
-             "paper = Table I at 10 demos",
-             "", "| model | demos | seen | unseen | paper seen | paper unseen | train time | eval time (both) |",
-             "|---|---|---|---|---|---|---|---|"]
+def table(results: dict, demos: list[int], models: list[str]) -> str:
+    """Markdown: one row per (model, demos). Train time is wall (CPU seconds of this process in brackets:
+    the figure that does not grow when other jobs share the machine)."""
+    lines = ["put-block-in-bowl, score = 100 x mean reward over the test episodes of each variant; "
+             "paper = Table I (10 demos)",
+             "", "| model | demos | episodes | seen | unseen | paper seen | paper unseen | train time (CPU) | "
+             "eval time (both) |", "|---|---|---|---|---|---|---|---|---|"]
     for model in models:
         for n in demos:
             e = results.get(f"{model}-{n}")
@@ -66,8 +68,9 @@ def table(results: dict, demos: list[int], models: list[str], episodes: int) -> 
                 continue
             paper = PAPER_10_DEMOS[model] if n == 10 else ("-", "-")
             s = e["scores"]
-            lines.append(f"| {NAMES[model]} | {n} | {s['seen-colors']:.1f} | {s['unseen-colors']:.1f} | {paper[0]} | "
-                         f"{paper[1]} | {e['train_s'] / 60:.1f} min | {sum(e['eval_s'].values()) / 60:.1f} min |")
+            lines.append(f"| {NAMES[model]} | {n} | {e['episodes']} | {s['seen-colors']:.1f} | {s['unseen-colors']:.1f} | "
+                         f"{paper[0]} | {paper[1]} | {e['train_s'] / 60:.1f} min ({e['train_cpu_s'] / 60:.1f}) | "
+                         f"{sum(e['eval_s'].values()) / 60:.1f} min |")
     return "\n".join(lines)
 
 
@@ -76,24 +79,28 @@ def main() -> None:
     parser.add_argument("--demos", type=int, nargs="+", default=[1, 5, 10])
     parser.add_argument("--models", nargs="+", default=list(POLICIES), choices=POLICIES)
     parser.add_argument("--episodes", type=int, default=50, help="test episodes per variant")
-    parser.add_argument("--steps", type=int, default=800)
+    parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--val-demos", type=int, default=4)
     parser.add_argument("--out", type=Path, default=Path("runs/sample_efficiency"))
+    parser.add_argument("--report", action="store_true", help="only print the table of the stored results")
     args = parser.parse_args()
+    results_file = args.out / "results.json"
+    if args.report:
+        print(table(json.loads(results_file.read_text()), args.demos, args.models))
+        return
 
     args.out.mkdir(parents=True, exist_ok=True)
     data = args.out / "data"
     collect(f"{TASK}-seen-colors", "train", max(args.demos), data)
-    results_file = args.out / "results.json"
     results = json.loads(results_file.read_text()) if results_file.exists() else {}
     print(f"torch threads {torch.get_num_threads()}, load average {os.getloadavg()[0]:.1f}")
     for n in args.demos:
         for model in args.models:
             run_one(model, n, args, data, results)
-    print(table(results, args.demos, args.models, args.episodes))
+    print(table(results, args.demos, args.models))
     print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
