@@ -1,7 +1,6 @@
-"""Matplotlib figures for the notebooks (kernel and equivariance figures in ``plots_models``, re-exported here): every
-function draws, returns the ``Figure`` and computes
+"""Matplotlib figures for the notebooks: every function draws, returns the ``Figure`` and computes
 nothing a reader would need to check (the numbers come from the library; ``viz.lessons`` holds the
-small experiments).
+small experiments). The kernel and equivariance figures live in ``plots_models``, re-exported here.
 
 Conventions (``gem_lite.perception.geometry``): top-down arrays are (rows along world y, columns
 along world x), drawn with ``imshow`` so row 0 (y_min) is at the top; world extents are passed so
