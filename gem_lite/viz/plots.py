@@ -1,0 +1,317 @@
+"""Matplotlib figures for the notebooks: every function draws, returns the ``Figure`` and computes
+nothing a reader would need to check (the numbers come from the library; ``viz.lessons`` holds the
+small experiments). The kernel and equivariance figures live in ``plots_models``, re-exported here.
+
+Conventions (``gem_lite.perception.geometry``): top-down arrays are (rows along world y, columns
+along world x), drawn with ``imshow`` so row 0 (y_min) is at the top; world extents are passed so
+the axes read in metres. Marks are given as (row u, column v) pixels unless a name says metres.
+pyplot is imported inside each function, so importing this module never picks a backend (in a
+notebook the inline backend shows the returned figure; tests run with Agg).
+"""
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+
+TARGET_COLOUR = "white"
+HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR = "lime", "red", "white"
+
+
+def _plt():
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _numpy(x) -> np.ndarray:
+    """torch tensor or array -> numpy (CPU, detached)."""
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().numpy()
+    return np.asarray(x)
+
+
+def world_extent(grid) -> tuple[float, float, float, float]:
+    """imshow extent (left, right, bottom, top) in metres of a top-down grid: x right, y down."""
+    b = np.asarray(grid.bounds)
+    return float(b[0, 0]), float(b[0, 1]), float(b[1, 1]), float(b[1, 0])
+
+
+def to_rgb(features, lim: float | None = None) -> np.ndarray:
+    """(C, H, W) signed features -> (H, W, 3) float in [0, 1]: channels 0-2 (repeated if C < 3),
+    scaled by one limit (default: their largest magnitude) so that zero is mid-grey in all three."""
+    f = _numpy(features).astype(np.float64)
+    if f.ndim != 3:
+        raise ValueError(f"expected (C, H, W) features, got shape {f.shape}")
+    f = f[[i % f.shape[0] for i in range(3)]]
+    lim = max(float(np.abs(f).max()) if lim is None else float(lim), 1e-12)
+    return np.clip(0.5 + 0.5 * f / lim, 0.0, 1.0).transpose(1, 2, 0)
+
+
+def _clean(ax) -> None:
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def plot_views(obs, depth: bool = True):
+    """The camera views of an ``Observation``: RGB in the first row, metric depth in the second."""
+    plt = _plt()
+    views = obs.views
+    rows = 2 if depth else 1
+    fig, axes = plt.subplots(rows, len(views), figsize=(4.2 * len(views), 3.2 * rows), squeeze=False)
+    for j, view in enumerate(views):
+        h, w = view.rgb.shape[:2]
+        axes[0, j].imshow(view.rgb)
+        axes[0, j].set_title(f"{view.camera.name} ({h} x {w})")
+        _clean(axes[0, j])
+        if depth:
+            im = axes[1, j].imshow(view.depth, cmap="magma")
+            axes[1, j].set_title(f"{view.camera.name} depth (m)")
+            fig.colorbar(im, ax=axes[1, j], fraction=0.035)
+            _clean(axes[1, j])
+    fig.tight_layout()
+    return fig
+
+
+def plot_top_down(top, title: str = ""):
+    """The fused top-down ``TopDown`` maps: colormap and heightmap (cm), axes in world metres."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(7.5, 6.5))
+    ext = world_extent(top.grid)
+    axes[0].imshow(top.colormap, extent=ext)
+    axes[0].set_title("colormap")
+    im = axes[1].imshow(100 * top.heightmap, extent=ext, cmap="viridis")
+    axes[1].set_title("heightmap (cm above the table)")
+    fig.colorbar(im, ax=axes[1], fraction=0.07)
+    for ax in axes:
+        ax.set_xlabel("world x (m)")
+    axes[0].set_ylabel("world y (m)  (row u grows downwards)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_episode(observations: Sequence, actions: Sequence, rewards: Sequence[float] | None = None):
+    """Top-down colormap before each step, the pick (circle) and place (cross) of its action joined
+    by an arrow, and the final state. Poses are drawn in world metres."""
+    plt = _plt()
+    n = len(observations)
+    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 5.5), squeeze=False)
+    for t, (ax, obs) in enumerate(zip(axes[0], observations)):
+        top = obs.top_down
+        ax.imshow(top.colormap, extent=world_extent(top.grid))
+        _clean(ax)
+        if t < len(actions):
+            a = actions[t]
+            (px, py), (qx, qy) = a.pick.position[:2], a.place.position[:2]
+            ax.plot(px, py, "o", mfc="none", mec="black", ms=14, mew=2)
+            ax.plot(qx, qy, "x", color="black", ms=14, mew=3)
+            ax.annotate("", (qx, qy), (px, py), arrowprops=dict(arrowstyle="->", color="black", lw=1.5))
+            reward = "" if rewards is None else f", reward {rewards[t]:+.2f}"
+            ax.set_title(f"step {t}: pick o -> place x{reward}", fontsize=9)
+        else:
+            ax.set_title("final state", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3), coverage: np.ndarray | None = None):
+    """Where P puts its crops: every crop centre (dots), two neighbouring crops outlined (they are
+    ``s`` apart and ``p`` wide), and optionally the coverage count of each pixel (``patches.coverage``)."""
+    plt = _plt()
+    from matplotlib.patches import Rectangle
+
+    cols = 2 if coverage is not None else 1
+    fig, axes = plt.subplots(1, cols, figsize=(6.5 * cols, 5), squeeze=False)
+    ax = axes[0, 0]
+    ax.imshow(image)
+    cr, cc = grid.centres
+    rr, ccc = np.meshgrid(cr, cc, indexing="ij")
+    ax.plot(ccc.ravel(), rr.ravel(), ".", color="white", ms=3)
+    i, j = highlight
+    p, s = grid.patch_size, grid.stride
+    for dj, colour in ((0, "yellow"), (1, "cyan")):
+        r0, c0 = grid.rows[i], grid.cols[j + dj]
+        ax.add_patch(Rectangle((c0 - 0.5, r0 - 0.5), p, p, fill=False, ec=colour, lw=2))
+    ax.set_title(f"P: {grid.shape[0]} x {grid.shape[1]} crops, p = {p} px, stride s = {s} px")
+    _clean(ax)
+    if coverage is not None:
+        im = axes[0, 1].imshow(coverage, cmap="Greys")
+        axes[0, 1].set_title("crops covering each pixel")
+        fig.colorbar(im, ax=axes[0, 1], fraction=0.035)
+        _clean(axes[0, 1])
+    fig.tight_layout()
+    return fig
+
+
+def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | None = None,
+              target: np.ndarray | None = None, argmax: bool = True, ncols: int | None = None,
+              cmap: str = "viridis", normalise: bool = True, panel_size: float = 3.2, extent=None):
+    """A row (or grid) of 2-D maps with titles.
+
+    background: an (H, W, 3) image drawn first (its own panel, "image"). target: (H, W) bool of
+    the cells of the named object, outlined. argmax: mark each map's maximum, green when it lies
+    on ``target`` (the ``relevancy.tool.argmax_on_target`` rule, without its hole tolerance),
+    red when not, white without a target of the map's shape. A ``None`` map draws a "nothing retrieved" panel. normalise: share [0, 1].
+    """
+    plt = _plt()
+    panels = ([("image", background)] if background is not None else []) + list(maps.items())
+    ncols = ncols or len(panels)
+    nrows = -(-len(panels) // ncols)
+    first = next((m for _, m in panels if m is not None), None)
+    aspect = 1.0 if first is None else first.shape[0] / first.shape[1]
+    fig, axes = plt.subplots(nrows, ncols, figsize=(panel_size * ncols, panel_size * nrows * min(aspect, 2.2) + 0.6),
+                             squeeze=False)
+    for ax in axes.flat[len(panels):]:
+        ax.axis("off")
+    for ax, (name, m) in zip(axes.flat, panels):
+        _clean(ax)
+        ax.set_title(name, fontsize=9)
+        if m is None:
+            ax.text(0.5, 0.5, "no crop retrieved", ha="center", va="center", transform=ax.transAxes)
+            continue
+        m = _numpy(m)
+        if m.ndim == 3:
+            ax.imshow(m, extent=extent)
+        else:
+            kw = dict(vmin=0, vmax=1) if normalise else {}
+            ax.imshow(m, cmap=cmap, extent=extent, **kw)
+            if argmax:
+                u, v = np.unravel_index(int(np.nanargmax(m)), m.shape)
+                if target is None or target.shape != m.shape:
+                    colour = NEUTRAL_COLOUR  # nothing to judge the maximum against
+                else:
+                    colour = HIT_COLOUR if target[u, v] else MISS_COLOUR
+                ax.plot(v, u, "x", color=colour, ms=10, mew=2.5)
+        if target is not None and target.shape == m.shape[:2] and extent is None:
+            ax.contour(target, levels=[0.5], colors=TARGET_COLOUR, linewidths=0.8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_point_cloud(points: np.ndarray, values: np.ndarray, max_points: int = 15000, seed: int = 0,
+                     bounds=None, title: str = "labelled point cloud"):
+    """3-D scatter of world points (N, 3) coloured by their value (N,), a fixed random subsample.
+
+    bounds: optional (3, 2) metres; points outside are dropped (the floor beyond the table).
+    """
+    plt = _plt()
+    pts, vals = np.asarray(points), np.asarray(values)
+    keep = np.isfinite(vals)
+    if bounds is not None:
+        b = np.asarray(bounds)
+        keep &= np.all((pts >= b[:, 0]) & (pts <= b[:, 1]), axis=1)
+    idx = np.flatnonzero(keep)
+    if len(idx) > max_points:
+        idx = np.sort(np.random.default_rng(seed).choice(idx, max_points, replace=False))
+    fig = plt.figure(figsize=(7, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    sc = ax.scatter(pts[idx, 0], pts[idx, 1], pts[idx, 2], c=vals[idx], s=1, cmap="viridis")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.view_init(elev=35, azim=-150)
+    fig.colorbar(sc, ax=ax, fraction=0.03, label="relevancy (raw cosine)")
+    ax.set_title(title)
+    return fig
+
+
+def plot_rates(rates: Mapping[str, tuple[float, float]], n_scenes: int, title: str = ""):
+    """Grouped bars of (pick rate, place rate) per setting, in percent (``lessons.hit_rates``)."""
+    plt = _plt()
+    names = list(rates)
+    fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2.5, 3.2))
+    x = np.arange(len(names))
+    for k, (role, offset) in enumerate((("pick phrase", -0.2), ("place phrase", 0.2))):
+        ax.bar(x + offset, [100 * rates[n][k] for n in names], 0.4, label=role)
+    ax.set_xticks(x)
+    ax.set_xticklabels(names, fontsize=8)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel(f"argmax on target (%), {n_scenes} scenes")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
+def plot_crop_sources(colormap: np.ndarray, pixels: Sequence[tuple[int, int]], phrases: Sequence[str],
+                      crop_size: int, title: str = ""):
+    """A top-down colormap with the square crop around each event pixel (row u, column v) and its phrase."""
+    plt = _plt()
+    from matplotlib.patches import Rectangle
+
+    fig, ax = plt.subplots(figsize=(3.6, 6.2))
+    ax.imshow(colormap)
+    half = crop_size // 2
+    for (u, v), phrase in zip(pixels, phrases):
+        ax.add_patch(Rectangle((v - half - 0.5, u - half - 0.5), crop_size, crop_size, fill=False, ec="white", lw=1.5))
+        ax.annotate(phrase, (v, u - half), xytext=(0, 3), textcoords="offset points", color="white",
+                    ha="center", va="bottom", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    _clean(ax)
+    fig.tight_layout()
+    return fig
+
+
+def plot_crop_gallery(crops: np.ndarray, titles: Sequence[str], ncols: int = 8, max_crops: int = 24):
+    """The first ``max_crops`` crops (N, c, c, 3) of a crop database with their phrases."""
+    plt = _plt()
+    n = min(len(crops), max_crops)
+    if n == 0:
+        raise ValueError("no crops to draw: the database is empty")
+    ncols = min(ncols, n)
+    nrows = -(-n // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(1.6 * ncols, 1.9 * nrows), squeeze=False)
+    for ax in axes.flat:
+        ax.axis("off")
+    for ax, crop, title in zip(axes.flat, crops[:n], titles[:n]):
+        ax.imshow(crop)
+        ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_retrieval(phrases: Sequence[str], best_scores: Sequence[float], best_phrases: Sequence[str],
+                   threshold: float):
+    """Eq. 2 for several queries: the best text-text cosine of each against the database keys.
+
+    Drawn as 1 - cosine on a log axis (tiny-sim's cosines all crowd just below 1); bars left of
+    the dashed line 1 - tau retrieve a crop (green), the others miss (red).
+    """
+    plt = _plt()
+    gap = np.maximum(1.0 - np.asarray(best_scores, float), 1e-7)
+    fig, ax = plt.subplots(figsize=(7.5, 0.45 * len(phrases) + 1.2))
+    hit = gap <= 1.0 - threshold
+    ax.barh(range(len(phrases)), gap, color=[HIT_COLOUR if h else MISS_COLOUR for h in hit])
+    ax.axvline(1.0 - threshold, ls="--", color="black", label=f"1 - tau (tau = {threshold})")
+    ax.set_xscale("log")
+    ax.set_yticks(range(len(phrases)))
+    ax.set_yticklabels([f"{q!r} -> {b!r}" for q, b in zip(phrases, best_phrases)], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("1 - best cosine(E_l, K_crop)   (smaller = closer)")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_sweeps(results: Mapping[str, object]):
+    """``lessons.SweepResult`` per setting, one panel each: pick and place argmax-on-target rates
+    against the text-visual ratio w, with the fraction of phrases that retrieved a crop."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(results), figsize=(4.3 * len(results), 3.4), squeeze=False, sharey=True)
+    for ax, (name, r) in zip(axes[0], results.items()):
+        ax.plot(r.ratios, 100 * r.pick, "o-", label="pick phrase")
+        ax.plot(r.ratios, 100 * r.place, "s--", label="place phrase")
+        ax.axvline(0.8, color="grey", lw=0.8, ls=":")
+        ax.set_xlabel("ratio w (0 = visual only, 1 = textual only)", fontsize=8)
+        ax.set_ylim(-5, 105)
+        ax.set_title(f"{name}\ncrop retrieved for {100 * r.retrieved:.0f} % of phrases", fontsize=9)
+    axes[0, 0].set_ylabel("argmax on target (%)")
+    axes[0, 0].legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+# The figures of the models notebook live in their own module (file size); one namespace here.
+from .plots_models import (plot_action_map, plot_argmax_track, plot_errors, plot_kernel_stack,  # noqa: E402
+                           plot_report_bars)
