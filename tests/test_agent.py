@@ -131,7 +131,7 @@ def test_bad_training_input_gets_a_clear_error(data, tmp_path, capsys):
 
 def test_short_training_beats_an_untrained_model_on_held_out_seeds(data, tmp_path):
     """4 demos, 150 steps of a full-size GEM: it must pick and place better than its own untrained
-    initialisation on 6 val seeds it never saw (measured: trained 83, untrained 0)."""
+    initialisation on 6 val seeds it never saw (demos and validation use other seeds)."""
     ckpt = tmp_path / "gem.ckpt"
     config = small_config(150)
     trainer = train(TrainSpec((TASK,), n_demos=4, n_val=2), data, ckpt, config, progress=False)
@@ -143,3 +143,16 @@ def test_short_training_beats_an_untrained_model_on_held_out_seeds(data, tmp_pat
     baseline = evaluate(untrained, TASK, "val", 6, progress=False, **seeds).score
     assert trainer.history[-1]["loss"] < trainer.history[0]["loss"]
     assert score >= 50 and score > baseline + 25, (score, baseline)
+
+
+def test_multi_task_training_pools_the_tasks_examples(data, tmp_path):
+    """GEM-multi: one model on several tasks; the checkpoint lists them and the agent accepts each."""
+    other = "put-block-in-bowl-unseen-colors"
+    collect(other, "train", 1, data, progress=False)
+    trainer = train(TrainSpec((TASK, other), n_demos=1, n_val=1), data, tmp_path / "multi.ckpt", small_config(1),
+                    progress=False)
+    assert {ex.source[0] for ex in trainer.examples} == {TASK, other}
+    assert {ex.source[0] for ex in trainer.val_examples} == {TASK, other}
+    agent = load_agent(tmp_path / "multi.ckpt")
+    assert agent.tasks == (TASK, other)
+    agent.check_task(other)
