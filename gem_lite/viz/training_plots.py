@@ -1,0 +1,207 @@
+"""Matplotlib figures for the training and evaluation notebooks (05, 06) and the playground (07).
+
+Every function draws on axes it is given or on a new ``matplotlib.figure.Figure`` (never pyplot
+state, so a loop of redraws leaves no open figures) and returns the figure. Maps are drawn on the
+top-down grid as stored: rows along world y, columns along world x, (row, column) = (u, v).
+
+    draw_labels(ax, colormap, pick_uv, pick_yaw, place_uv, place_yaw)   demo labels on the map
+    augmentation_figure(sample, copies)                                 a sample and its SE(2) copies
+    learning_curve_figure(history)                                      train + val loss
+    action_maps_figure(colormap, decisions)                             pick / place maps per model
+    relevancy_figure(colormap, relevancy)                               textual, visual, fused
+    scores_figure(scores), sample_efficiency_figure(results)            notebook 06
+"""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..models import decode_action
+from ..training.augment import TopDownSample
+from ..training.trainer import learning_curve
+
+PICK_COLOR, PLACE_COLOR = "#00e5ff", "#ff3d00"
+ARROW = 18  # cells; the yaw arrow's length on a 320 x 160 map
+
+
+def to_png(fig: Figure, dpi: int = 80) -> bytes:
+    """PNG bytes of a figure (for ``ipywidgets.Image`` and for tests)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def _colormap(sample_or_map) -> np.ndarray:
+    """(H, W, 3) float RGB in [0, 1] of a TopDownSample or of an (H, W, 3) uint8 colormap."""
+    if isinstance(sample_or_map, TopDownSample):
+        return sample_or_map.rgbd[:3].permute(1, 2, 0).clamp(0, 1).numpy()
+    arr = np.asarray(sample_or_map)
+    return arr / 255.0 if arr.dtype == np.uint8 else arr
+
+
+def draw_pose(ax, uv, yaw: float, color: str, label: str | None = None) -> None:
+    """A marker at (row u, column v) and an arrow along the tool yaw.
+
+    World yaw turns x towards y; on the map x is the column and y the row, so the arrow's
+    (d column, d row) is (cos yaw, sin yaw). With ``origin='lower'`` rows grow upwards, matching y.
+    """
+    u, v = float(uv[0]), float(uv[1])
+    ax.plot(v, u, "o", ms=7, mfc="none", mec=color, mew=2, label=label)
+    ax.annotate("", xy=(v + ARROW * np.cos(yaw), u + ARROW * np.sin(yaw)), xytext=(v, u),
+                arrowprops=dict(arrowstyle="->", color=color, lw=2))
+
+
+def show_map(ax, colormap, title: str = "") -> None:
+    ax.imshow(_colormap(colormap), origin="lower")
+    ax.set_title(title, fontsize=9)
+    ax.set_axis_off()
+
+
+def draw_labels(ax, colormap, pick_uv, pick_yaw: float, place_uv, place_yaw: float, title: str = "") -> None:
+    """The demonstrated pick (cyan) and place (red) cells with their yaws on the top-down map."""
+    show_map(ax, colormap, title)
+    draw_pose(ax, pick_uv, pick_yaw, PICK_COLOR, "pick")
+    draw_pose(ax, place_uv, place_yaw, PLACE_COLOR, "place")
+
+
+def draw_sample(ax, sample: TopDownSample, title: str = "") -> None:
+    """A training sample with its labels (place yaw = pick yaw + the stored delta)."""
+    draw_labels(ax, sample, sample.pick_uv, sample.pick_yaw, sample.place_uv,
+                sample.pick_yaw + sample.place_delta, title)
+
+
+def augmentation_figure(sample: TopDownSample, copies: list[tuple[str, TopDownSample]]) -> Figure:
+    """The original sample and its augmented copies (title, sample), labels drawn on each."""
+    fig = Figure(figsize=(2.0 * (len(copies) + 1), 4.2))
+    axes = fig.subplots(1, len(copies) + 1)
+    draw_sample(axes[0], sample, "original")
+    for ax, (title, moved) in zip(axes[1:], copies):
+        draw_sample(ax, moved, title)
+    axes[0].legend(loc="lower left", fontsize=7)
+    return fig
+
+
+def learning_curve_figure(history: list[dict], window: int = 10, title: str = "") -> Figure:
+    """Per-step training loss (faint), its moving average, and the validation loss (markers)."""
+    fig = Figure(figsize=(6, 3.2))
+    ax = fig.subplots()
+    steps = [h["step"] for h in history]
+    ax.plot(steps, [h["loss"] for h in history], color="tab:blue", alpha=0.3, lw=1, label="train (per step)")
+    s, smooth = learning_curve(history, window)
+    ax.plot(s, smooth, color="tab:blue", lw=2, label=f"train ({window}-step mean)")
+    val = [(h["step"], h["val_loss"]) for h in history if "val_loss" in h]
+    if val:
+        ax.plot(*zip(*val), "o-", color="tab:orange", label="validation")
+    ax.set_xlabel("optimiser step")
+    ax.set_ylabel("cross-entropy (pick + place)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def map_argmax(logits) -> tuple[int, int, int]:
+    """(row, column, bin) of the maximum of an (n, H, W) map (tensor or array)."""
+    import torch
+
+    return decode_action(torch.as_tensor(logits))
+
+
+def draw_action_map(ax, colormap, logits, title: str, color: str) -> None:
+    """max over rotations of an (n, H, W) logit map, as a softmax heat map over the scene, argmax marked."""
+    logits = np.asarray(logits, dtype=np.float64)
+    heat = logits.max(0)
+    heat = np.exp(heat - heat.max())
+    show_map(ax, colormap, title)
+    ax.imshow(heat / heat.max(), origin="lower", cmap="magma", alpha=0.6)
+    u, v, i = map_argmax(logits)
+    n = logits.shape[0]
+    draw_pose(ax, (u, v), 2 * np.pi * i / n, color)
+
+
+def action_maps_figure(colormap, decisions: dict, suptitle: str = "") -> Figure:
+    """One column pair (pick, place) per entry of ``decisions`` {name: Decision}."""
+    fig = Figure(figsize=(2.2 * 2 * len(decisions), 4.4))
+    axes = np.atleast_1d(fig.subplots(1, 2 * len(decisions)))
+    for k, (name, d) in enumerate(decisions.items()):
+        draw_action_map(axes[2 * k], colormap, d.pick_map.numpy(), f"{name}: pick", PICK_COLOR)
+        draw_action_map(axes[2 * k + 1], colormap, d.place_map.numpy(), f"{name}: place", PLACE_COLOR)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    return fig
+
+
+def relevancy_figure(colormap, relevancy, suptitle: str = "") -> Figure:
+    """Rows pick / place; columns: scene, textual, visual (blank on a retrieval miss), fused."""
+    fig = Figure(figsize=(8, 7.6))
+    axes = fig.subplots(2, 4)
+    for row, (role, maps) in enumerate((("pick", relevancy.pick), ("place", relevancy.place))):
+        show_map(axes[row, 0], colormap, f"{role}: '{maps.phrase}'")
+        for col, (name, m) in enumerate((("textual", maps.textual), ("visual", maps.visual),
+                                         ("fused", maps.fused)), start=1):
+            ax = axes[row, col]
+            ax.set_axis_off()
+            if m is None:
+                ax.set_title(f"{name}: no crop retrieved", fontsize=9)
+                continue
+            ax.imshow(m, origin="lower", cmap="viridis", vmin=0, vmax=1)
+            u, v = np.unravel_index(np.argmax(m), m.shape)
+            ax.plot(v, u, "+", color="white", ms=12, mew=2)
+            ax.set_title(name, fontsize=9)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def scores_figure(scores: dict[str, dict[str, float]], title: str = "") -> Figure:
+    """Grouped bars: {model: {variant: score}}."""
+    fig = Figure(figsize=(6, 3.2))
+    ax = fig.subplots()
+    models = list(scores)
+    variants = sorted({v for s in scores.values() for v in s})
+    width = 0.8 / max(1, len(variants))
+    for j, variant in enumerate(variants):
+        xs = np.arange(len(models)) + (j - (len(variants) - 1) / 2) * width
+        values = [scores[m].get(variant, np.nan) for m in models]
+        bars = ax.bar(xs, values, width, label=variant)
+        ax.bar_label(bars, fmt="%.0f", fontsize=8)
+    ax.set_xticks(np.arange(len(models)), models)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("score (100 x mean reward)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def sample_efficiency_figure(results: dict, names: dict[str, str] | None = None, title: str = "") -> Figure:
+    """Score against demonstrations, one line per (model, variant), from the benchmark's
+    ``results.json`` layout: {"<model>-<n_demos>": {"scores": {variant: score}}}."""
+    fig = Figure(figsize=(6, 3.4))
+    ax = fig.subplots()
+    curves: dict[tuple[str, str], list[tuple[int, float]]] = {}
+    for key, entry in results.items():
+        model, n = key.rsplit("-", 1)
+        for variant, score in entry["scores"].items():
+            curves.setdefault((model, variant), []).append((int(n), float(score)))
+    colors = {}
+    for (model, variant), points in sorted(curves.items()):
+        points.sort()
+        color = colors.setdefault(model, f"C{len(colors)}")
+        label = f"{(names or {}).get(model, model)}, {variant}"
+        ax.plot(*zip(*points), "o-" if variant.startswith("seen") else "s--", color=color, label=label)
+    ax.set_xlabel("training demonstrations")
+    ax.set_ylabel("score (100 x mean reward)")
+    ax.set_ylim(-5, 105)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+__all__ = ["action_maps_figure", "augmentation_figure", "draw_labels", "draw_pose", "draw_sample",
+           "learning_curve_figure", "map_argmax", "relevancy_figure", "sample_efficiency_figure", "scores_figure",
+           "show_map", "to_png"]

@@ -1,0 +1,122 @@
+"""The playground's callbacks, driven directly (no frontend): phrases move the relevancy maps to
+the named object, the pick follows a rotated object, an action changes the scene and reports its
+reward, and bad input becomes an error message in the app state instead of a traceback.
+
+One few-shot GEM is trained for the module (2 demos, 40 steps, ~1 min on a loaded 2-core box).
+Scene: put-block-in-bowl-seen-colors test seed 10001, "put the blue blocks in a brown bowl",
+with red, green, orange, yellow and pink distractor blocks and a purple distractor bowl.
+"""
+import numpy as np
+import pybullet as p
+import pytest
+
+from gem_lite.models import decode_action
+from gem_lite.perception.geometry import quat_to_yaw
+from gem_lite.sim.colors import COLORS
+from gem_lite.viz.playground import Playground, PlaygroundApp, train_small_agent
+
+TASK, SEED = "put-block-in-bowl-seen-colors", 10001
+
+
+@pytest.fixture(scope="module")
+def playground(tmp_path_factory):
+    agent = train_small_agent(tmp_path_factory.mktemp("playground"), n_demos=2, steps=40)
+    pg = Playground(agent, TASK, SEED, "test")
+    yield pg
+    pg.close()
+
+
+@pytest.fixture
+def pg(playground):
+    assert playground.set_task_seed(TASK, SEED, "test"), playground.error
+    return playground
+
+
+def bodies_of_color(pg, name: str) -> set[int]:
+    """Task bodies whose URDF colour is the palette colour ``name``."""
+    want = np.array(COLORS[name]) / 255
+    return {b for b in pg.env.objects
+            if np.abs(np.array(p.getVisualShapeData(b, physicsClientId=pg.env.client)[0][7][:3]) - want).max() < 1e-3}
+
+
+def argmax_body(pg, m) -> int:
+    u, v = np.unravel_index(np.argmax(m), m.shape)
+    return int(pg.obs.top_down.segmentation[u, v])
+
+
+def test_the_instruction_sets_the_phrases_and_the_maps_find_the_goal_objects(pg):
+    assert (pg.pick_phrase, pg.place_phrase) == ("blue block", "brown bowl")
+    rel = pg.decision.relevancy
+    assert argmax_body(pg, rel.pick.fused) in pg.info["pick_bodies"]
+    assert argmax_body(pg, rel.place.fused) in pg.info["place_bodies"]
+    assert pg.relevancy_png.startswith(b"\x89PNG") and pg.actions_png.startswith(b"\x89PNG")
+    assert "meshcat" in pg.scene_html.lower()
+
+
+def test_changing_the_phrases_moves_the_fused_maps_to_the_newly_named_objects(pg):
+    before_png, before_actions = pg.relevancy_png, pg.actions_png
+    red, purple = bodies_of_color(pg, "red"), bodies_of_color(pg, "purple")
+    assert red and purple and not red & set(pg.info["pick_bodies"])  # distractors, not the goal
+    assert pg.set_phrases("red block", "purple bowl"), pg.error
+    rel = pg.decision.relevancy
+    assert (rel.pick.phrase, rel.place.phrase) == ("red block", "purple bowl")
+    assert argmax_body(pg, rel.pick.fused) in red
+    assert argmax_body(pg, rel.place.fused) in purple
+    assert pg.relevancy_png != before_png and pg.actions_png != before_actions
+    u, v, _ = decode_action(pg.decision.pick_map)  # the GEM pick follows the new phrase too
+    assert int(pg.obs.top_down.segmentation[u, v]) in red
+
+
+def test_rotating_the_object_rotates_it_in_pybullet_and_the_pick_stays_on_it(pg):
+    body = pg.info["pick_bodies"][0]
+    yaw0 = quat_to_yaw(p.getBasePositionAndOrientation(body, physicsClientId=pg.env.client)[1])
+    maps = []
+    for degrees in (0, 30, 60):
+        assert pg.rotate_object(degrees), pg.error
+        yaw = quat_to_yaw(p.getBasePositionAndOrientation(body, physicsClientId=pg.env.client)[1])
+        assert abs(np.angle(np.exp(1j * (yaw - yaw0 - np.deg2rad(degrees))))) < 1e-4
+        u, v, _ = decode_action(pg.decision.pick_map)
+        assert pg.pick_object_cells()[u, v], f"pick argmax left the object at {degrees} deg"
+        assert pg.angle_deg == degrees
+        maps.append(pg.decision.pick_map)
+    assert not np.allclose(maps[0], maps[1])  # the new observation changed the decision
+
+
+def test_run_action_changes_the_scene_and_reports_the_reward(pg):
+    body = pg.info["pick_bodies"][0]
+    before = np.array(p.getBasePositionAndOrientation(body, physicsClientId=pg.env.client)[0])
+    still = pg.scene_html
+    assert pg.run_action(), pg.error
+    after = np.array(p.getBasePositionAndOrientation(body, physicsClientId=pg.env.client)[0])
+    s = pg.last_step
+    assert s.reward > 0 and s.total_reward == pytest.approx(s.reward) and s.failure is None
+    assert np.linalg.norm(after[:2] - before[:2]) > 0.05  # the block was carried to a bowl
+    assert f"reward {s.reward:.2f}" in pg.status
+    assert pg.scene_html != still and len(pg.scene_html) > len(still)  # the motion, not the still
+    assert pg.info["step"] == 1
+
+
+def test_bad_input_is_a_message_in_the_app_state_not_a_traceback(pg):
+    png = pg.relevancy_png
+    for pick, place in (("", "brown bowl"), ("blue block", "   ")):
+        assert not pg.set_phrases(pick, place)
+        assert "phrase is empty" in pg.error
+        assert pg.relevancy_png == png and pg.pick_phrase == "blue block"  # the old maps stay
+    assert not pg.set_instruction("make me a sandwich") and "cannot parse" in pg.error
+    assert not pg.set_task_seed("no-such-task", 1) and "unknown task" in pg.error
+    assert pg.task == TASK
+    assert pg.set_phrases("blue block", "brown bowl") and pg.error is None  # recovers
+    assert pg.run_action()
+    assert not pg.rotate_object(30) and "choose a task and seed again" in pg.error
+
+
+def test_the_widget_shell_forwards_edits_to_the_callbacks(pg):
+    app = PlaygroundApp(pg, tasks=[TASK])
+    before = app.relevancy.value
+    app.pick.value = "red block"  # what typing + Enter does
+    assert pg.pick_phrase == "red block" and app.relevancy.value != before
+    app.place.value = ""
+    assert "phrase is empty" in app.status.value and pg.place_phrase == "brown bowl"
+    app.instruction.value = "put the yellow blocks in a purple bowl"
+    assert (pg.pick_phrase, pg.place_phrase) == ("yellow block", "purple bowl")
+    assert (app.pick.value, app.place.value) == ("yellow block", "purple bowl")
