@@ -2,7 +2,7 @@
 the named object, the pick follows a rotated object, an action changes the scene and reports its
 reward, and bad input becomes an error message in the app state instead of a traceback.
 
-One few-shot GEM is trained for the module (2 demos, 40 steps, ~1 min on a loaded 2-core box).
+One few-shot GEM is trained for the module (2 demos, 40 steps); the module costs about 1.5 CPU-minutes.
 Scene: put-block-in-bowl-seen-colors test seed 10001, "put the blue blocks in a brown bowl",
 with red, green, orange, yellow and pink distractor blocks and a purple distractor bowl.
 """

@@ -234,7 +234,7 @@ def train_small_agent(out: str | Path, n_demos: int = 2, steps: int = 40, batch_
 
     out = Path(out)
     collect(task, "train", n_demos, out / "data", progress=progress)
-    train(TrainSpec((task,), n_demos, n_val=1), out / "data", out / "gem.ckpt",
+    train(TrainSpec((task,), n_demos, n_val=0), out / "data", out / "gem.ckpt",
           TrainConfig(steps=steps, batch_size=batch_size, val_every=0, checkpoint_every=0), progress=progress)
     return load_agent(out / "gem.ckpt")
 
