@@ -56,8 +56,8 @@ def quickstart(out: Path, config: QuickstartConfig = QuickstartConfig(), progres
                     progress=progress)
     val = [h["val_loss"] for h in trainer.history if "val_loss" in h]
     summary["final_val_loss"] = val[-1] if val else None
-    print(f"[2/4] GEM trained for {trainer.step} steps, val loss {summary['final_val_loss']}: {ckpt} "
-          f"({stage('train'):.0f} s)")
+    val_text = f", val loss {val[-1]:.2f}" if val else ""
+    print(f"[2/4] GEM trained for {trainer.step} steps{val_text}: {ckpt} ({stage('train'):.0f} s)")
 
     rows, results = [], {}
     for variant in ("seen-colors", "unseen-colors"):
