@@ -17,10 +17,11 @@ import torch
 from ..models import Ablation, maps_to_action
 from ..relevancy.backends import load_backend
 from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
+from ..relevancy.language import parse_instruction
 from ..relevancy.visual import CropDatabase
 from ..sim.primitives import Action
 from ..sim.tasks import make_task
-from .data import observation_inputs
+from .data import phrase_inputs
 from .policies import Policy, policy_from_description
 from .trainer import CheckpointMismatchError
 
@@ -67,8 +68,16 @@ class Agent:
 
     def decide(self, obs, instruction: str, task: str | None = None) -> Decision:
         """The maps and the action for ``instruction`` in observation ``obs``."""
+        goals = parse_instruction(instruction, task)
+        return self.decide_phrases(obs, goals.pick, goals.place)
+
+    def decide_phrases(self, obs, pick: str, place: str, show_relevancy: bool = False) -> Decision:
+        """``decide`` with the two phrases given directly. show_relevancy: compute the relevancy
+        maps for display even when the policy does not read them (the baselines)."""
         p = self.policy
-        inputs, maps = observation_inputs(obs, instruction, task, self.extractor, p.needs_relevancy, p.needs_dense)
+        inputs, maps = phrase_inputs(obs, pick, place, self.extractor, p.needs_relevancy, p.needs_dense)
+        if maps is None and show_relevancy:
+            maps = self.extractor.maps(obs, pick, place)
         inputs = {k: v[None].to(self.device) for k, v in inputs.items()}
         pick_map, place_map = p.maps(inputs)
         action = maps_to_action(pick_map.cpu(), place_map.cpu(), obs.top_down.heightmap, obs.top_down.grid)

@@ -58,25 +58,32 @@ def dense_clip(extractor, obs: Observation, stride: int = DENSE_STRIDE) -> torch
     return F.avg_pool2d(torch.from_numpy(full)[None], stride)[0]
 
 
-def observation_inputs(obs: Observation, instruction: str, task: str | None, extractor,
-                       relevancy: bool = True, dense: bool = False) -> tuple[dict, object]:
-    """The model inputs of one observation, the same for training and acting.
+def phrase_inputs(obs: Observation, pick: str, place: str, extractor, relevancy: bool = True,
+                  dense: bool = False) -> tuple[dict, object]:
+    """The model inputs of one observation and a (pick, place) phrase pair, the same for training
+    and acting.
 
     Returns ({rgbd (4, H, W), relevancy (2, H, W), text (2, D), dense (D, H/4, W/4) if asked},
-    the ``RelevancyMaps`` or None). Relevancy is ``extractor.maps`` of the parsed pick and place
-    phrases; a policy that does not read it (the baselines) gets an empty (0, H, W) tensor instead,
-    which skips the costly multi-view maps.
+    the ``RelevancyMaps`` or None). Relevancy is ``extractor.maps`` of the two phrases; a policy
+    that does not read it (the baselines) gets an empty (0, H, W) tensor instead, which skips the
+    costly multi-view maps.
     """
-    goals = parse_instruction(instruction, task)
-    maps = extractor.maps(obs, goals.pick, goals.place) if relevancy else None
+    maps = extractor.maps(obs, pick, place) if relevancy else None
     h, w = obs.top_down.grid.shape
     inputs = {"rgbd": torch.from_numpy(obs.top_down.rgbd()).permute(2, 0, 1).contiguous(),
               "relevancy": torch.from_numpy(maps.stack()) if relevancy else torch.zeros(0, h, w),
-              "text": torch.from_numpy(np.stack([extractor.text_embedding(goals.pick),
-                                                 extractor.text_embedding(goals.place)])).float()}
+              "text": torch.from_numpy(np.stack([extractor.text_embedding(pick),
+                                                 extractor.text_embedding(place)])).float()}
     if dense:
         inputs["dense"] = dense_clip(extractor, obs)
     return inputs, maps
+
+
+def observation_inputs(obs: Observation, instruction: str, task: str | None, extractor,
+                       relevancy: bool = True, dense: bool = False) -> tuple[dict, object]:
+    """``phrase_inputs`` of the instruction's parsed pick and place phrases."""
+    goals = parse_instruction(instruction, task)
+    return phrase_inputs(obs, goals.pick, goals.place, extractor, relevancy, dense)
 
 
 def examples_from_episodes(episodes: list[Episode], extractor, relevancy: bool = True, dense: bool = False,
@@ -134,4 +141,4 @@ def _on_grid(sample: TopDownSample, shape) -> bool:
     return all(0 <= round(uv[0]) < h and 0 <= round(uv[1]) < w for uv in (sample.pick_uv, sample.place_uv))
 
 
-__all__ = ["SE2", "Example", "dense_clip", "examples_from_episodes", "make_batch", "observation_inputs"]
+__all__ = ["SE2", "Example", "dense_clip", "examples_from_episodes", "make_batch", "observation_inputs", "phrase_inputs"]

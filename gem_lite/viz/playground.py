@@ -23,39 +23,15 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as p
-import torch
 
-from ..models import maps_to_action
 from ..perception.geometry import quat_to_yaw, yaw_to_quat
 from ..relevancy.language import parse_instruction
 from ..sim.env import Environment
 from ..sim.rollout import seed_everything
 from ..sim.tasks import make_task
-from ..training.agent import Agent, Decision, load_agent
-from ..training.data import dense_clip
+from ..training.agent import Agent, load_agent
 from .recorder import MeshcatRecorder
 from .training_plots import action_maps_figure, relevancy_figure, to_png
-
-
-def decide_with_phrases(agent: Agent, obs, pick: str, place: str) -> Decision:
-    """``Agent.decide`` with the two phrases given directly instead of parsed from an instruction.
-
-    Same inputs as ``training.data.observation_inputs`` (rgbd, fused relevancy stack, phrase
-    embeddings; dense CLIP for the CLIPort-style model). The relevancy maps are always computed,
-    for display, even for a baseline that does not read them.
-    """
-    ex, policy = agent.extractor, agent.policy
-    maps = ex.maps(obs, pick, place)
-    h, w = obs.top_down.grid.shape
-    inputs = {"rgbd": torch.from_numpy(obs.top_down.rgbd()).permute(2, 0, 1).contiguous(),
-              "relevancy": torch.from_numpy(maps.stack()) if policy.needs_relevancy else torch.zeros(0, h, w),
-              "text": torch.from_numpy(np.stack([ex.text_embedding(pick), ex.text_embedding(place)])).float()}
-    if policy.needs_dense:
-        inputs["dense"] = dense_clip(ex, obs)
-    inputs = {k: v[None].to(agent.device) for k, v in inputs.items()}
-    pick_map, place_map = policy.maps(inputs)
-    action = maps_to_action(pick_map.cpu(), place_map.cpu(), obs.top_down.heightmap, obs.top_down.grid)
-    return Decision(inputs, maps, pick_map.cpu(), place_map.cpu(), action)
 
 
 @dataclass
@@ -202,7 +178,7 @@ class Playground:
         return self.error is None
 
     def _recompute(self, scene: bool = False) -> None:
-        self.decision = decide_with_phrases(self.agent, self.obs, self.pick_phrase, self.place_phrase)
+        self.decision = self.agent.decide_phrases(self.obs, self.pick_phrase, self.place_phrase, show_relevancy=True)
         colormap = self.obs.top_down.colormap
         self.relevancy_png = to_png(relevancy_figure(colormap, self.decision.relevancy,
                                                      f"relevancy maps, seed {self.seed}"))
@@ -318,4 +294,4 @@ class PlaygroundApp:
         self.status.value = text
 
 
-__all__ = ["Playground", "PlaygroundApp", "StepResult", "decide_with_phrases", "iframe", "train_small_agent"]
+__all__ = ["Playground", "PlaygroundApp", "StepResult", "iframe", "train_small_agent"]
