@@ -57,8 +57,17 @@ def test_resume_gives_the_same_result_as_an_uninterrupted_run(examples, tmp_path
     straight.train(progress=False)
 
     ckpt = tmp_path / "gem.ckpt"
-    first = Trainer(small_policy(), examples, TrainConfig(**{**config.__dict__, "steps": 3}), checkpoint=ckpt)
-    first.train(progress=False)
+    first = Trainer(small_policy(), examples, config, checkpoint=ckpt)
+    real_step = first._train_step
+
+    def ctrl_c_at_step_3():  # a real interruption: Ctrl-C mid-run, the checkpoint written on the way out
+        if first.step == 3:
+            raise KeyboardInterrupt
+        return real_step()
+
+    first._train_step = ctrl_c_at_step_3
+    with pytest.raises(KeyboardInterrupt):
+        first.train(progress=False)
     resumed = Trainer(small_policy(seed=1), examples, config, checkpoint=ckpt)  # other init: all from the file
     assert resumed.resume() and resumed.step == 3
     resumed.train(progress=False)
@@ -86,3 +95,16 @@ def test_nan_loss_stops_with_the_step_and_the_fix(examples):
 def test_unknown_config_key_is_an_error():
     with pytest.raises(ValueError, match="unknown TrainConfig key"):
         TrainConfig.from_dict({"step": 10})
+
+
+def test_cosine_schedule_falls_from_lr_to_zero(examples):
+    trainer = Trainer(small_policy(), examples, TrainConfig(steps=10, lr=2e-3))
+    rates = []
+    for step in range(11):
+        trainer.step = step
+        rates.append(trainer.learning_rate())
+    assert rates[0] == pytest.approx(2e-3) and rates[5] == pytest.approx(1e-3) and rates[10] == pytest.approx(0.0)
+    assert all(a > b for a, b in zip(rates, rates[1:]))
+    trainer = Trainer(small_policy(), examples, TrainConfig(steps=10, lr=2e-3, cosine=False))
+    trainer.step = 7
+    assert trainer.learning_rate() == pytest.approx(2e-3)

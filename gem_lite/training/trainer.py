@@ -36,7 +36,9 @@ class TrainConfig(ConfigBase):
     val_every / checkpoint_every: steps between validations and checkpoints (0 = never).
     augment: random SE(2) per example. max_shift: cells. seed: batch order and augmentation.
     grad_clip: max global gradient norm (0 = off); the correlation logits are unnormalised, and
-    without clipping a few-example run spikes (loss 1.3 -> 31 in one step, measured at lr 3e-3)."""
+    without clipping a few-example run spikes (loss 1.3 -> 31 in one step, measured at lr 3e-3).
+    cosine: decay the learning rate from ``lr`` to 0 over ``steps`` along a half cosine; a short run
+    then ends on small steps instead of stopping mid-stride at the full rate."""
 
     steps: int = 1000
     batch_size: int = 8
@@ -47,6 +49,7 @@ class TrainConfig(ConfigBase):
     max_shift: float = 20.0
     seed: int = 0
     grad_clip: float = 10.0
+    cosine: bool = True
 
 
 class CheckpointMismatchError(ValueError):
@@ -101,8 +104,15 @@ class Trainer:
         self.save()
         return self.history
 
+    def learning_rate(self) -> float:
+        """The rate of the next step, a function of the step alone (so resume needs no scheduler state)."""
+        cfg = self.config
+        return float(cfg.lr * 0.5 * (1 + np.cos(np.pi * self.step / cfg.steps))) if cfg.cosine else cfg.lr
+
     def _train_step(self) -> float:
         self.policy.train()
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.learning_rate()
         idx = self.rng.choice(len(self.examples), size=self.config.batch_size,
                               replace=len(self.examples) < self.config.batch_size)
         batch = make_batch([self.examples[i] for i in idx], self.rng if self.config.augment else None,
