@@ -88,3 +88,27 @@ def add_bowl(client: int, rgba, position, yaw: float = 0.0, fixed: bool = True) 
     body = _body(client, col, vis, 0.0 if fixed else 0.1, position, yaw)
     p.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=client)
     return body
+
+
+SMALL_BLOCK_SIZE = 0.01  # the benchmark's small block: 1 cm cube, 1 g, friction 0.5
+
+
+def add_small_block(client: int, rgba, position, yaw: float = 0.0) -> int:
+    """A 1 cm cube of 0.001 kg with friction 0.5 (separating-piles); ``position`` is its centre."""
+    return add_box(client, (SMALL_BLOCK_SIZE,) * 3, rgba, position, yaw, mass=0.001, friction=0.5)
+
+
+def add_visual_bars(client: int, rgba, position, yaw: float, bars) -> int:
+    """A fixed, visual-only body of flat bars lying on the table (zone outlines, the rope's square).
+
+    bars: [(centre (x, y), extents (dx, dy))] in the body frame, metres; every bar is 1 mm tall
+    with its base on the table. No collision shape: objects slide over it and it never blocks a
+    push or a descent, as the benchmark's zone and square markers.
+    """
+    bars = list(bars)
+    vis = p.createVisualShapeArray(
+        [p.GEOM_BOX] * len(bars), halfExtents=[[dx / 2, dy / 2, 0.0005] for _, (dx, dy) in bars],
+        visualFramePositions=[[x, y, 0.0005] for (x, y), _ in bars], physicsClientId=client)
+    body = p.createMultiBody(0, -1, vis, list(map(float, position)), yaw_to_quat(yaw), physicsClientId=client)
+    p.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=client)
+    return body

@@ -13,7 +13,7 @@ instruction, oracle demo and observations. No global random state is read.
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -24,7 +24,7 @@ from ..perception.geometry import DEFAULT_GRID, TASK_BOUNDS, Grid
 from ..perception.observation import Observation, TopDown
 from .assets import add_ground_and_workspace
 from .camera import oracle_camera, render
-from .primitives import Action, PickPlaceConfig, pick_place
+from .primitives import PRIMITIVES, Action, PickPlaceConfig, PushConfig
 from .robot import UR5Suction
 from .seeds import check_split
 from .tasks import Task, make_task
@@ -43,7 +43,8 @@ class EnvConfig:
     noise: camera noise. hz: physics rate (the benchmark collects and evaluates at 480 Hz).
     settle_max_steps: cap of the settle loop (the benchmark has none). settle_speed: m/s below
     which every movable object counts as at rest. frame_every: physics steps between frame
-    callbacks (for recording replays). grid: the agent's top-down grid."""
+    callbacks (for recording replays). grid: the agent's top-down grid. primitive / push: the
+    pick-and-place and push settings (a task may override fields, ``Task.primitive_options``)."""
 
     image_size: tuple[int, int] = FAST_SIZE
     noise: bool = False
@@ -54,6 +55,7 @@ class EnvConfig:
     spawn_tries: int = 200
     grid: Grid = DEFAULT_GRID
     primitive: PickPlaceConfig = field(default_factory=PickPlaceConfig)
+    push: PushConfig = field(default_factory=PushConfig)
 
 
 class Environment:
@@ -94,7 +96,7 @@ class Environment:
         p.setGravity(0, 0, -9.8, physicsClientId=self.client)
         p.setTimeStep(1.0 / self.config.hz, physicsClientId=self.client)
         self.ground, self.workspace = add_ground_and_workspace(self.client)
-        self.robot = UR5Suction(self.client)
+        self.robot = UR5Suction(self.client, tool=self._primitive()[1])
         self.objects: dict[int, tuple[np.ndarray, float]] = {}  # body -> (spawn xy, radius) for free space
         self.movable: set[int] = set()
         self.steps, self.sim_steps, self.failure = 0, 0, None
@@ -103,7 +105,8 @@ class Environment:
         return self.render(), self.info()
 
     def step(self, action: Action) -> tuple[Observation, float, bool, dict]:
-        """Execute one pick-and-place; returns (observation, reward, done, info).
+        """Execute one action with the task's primitive (pick-and-place, or push for the tasks that
+        declare it); returns (observation, reward, done, info).
 
         A bad or unreachable action fails that step (reward 0, reason in ``info['failure']``) and
         the episode goes on; an exhausted motion budget ends the episode, as in the benchmark.
@@ -112,11 +115,20 @@ class Environment:
             raise RuntimeError("call reset() before step()")
         if self.done:
             raise RuntimeError("the episode is over (done is True); call reset() for a new one")
-        self.failure = self._check_action(action) or pick_place(self, action, self.config.primitive)
+        run, _ = self._primitive()
+        config = self.config.push if self.task.primitive == "push" else self.config.primitive
+        self.failure = self._check_action(action) or run(self, action, replace(config, **self.task.primitive_options))
         self.settled = self.settle()
         reward = self.task.reward(self)
         self.steps += 1
         return self.render(), reward, self.done, self.info()
+
+    def _primitive(self):
+        """(function, tool) of the current task's primitive; unknown names list the valid ones."""
+        if self.task.primitive not in PRIMITIVES:
+            raise ValueError(f"task {self.task.full_name} declares unknown primitive {self.task.primitive!r}; "
+                             f"valid: {', '.join(PRIMITIVES)}")
+        return PRIMITIVES[self.task.primitive]
 
     @property
     def done(self) -> bool:
@@ -188,6 +200,19 @@ class Environment:
                     p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=self.client)
                 return True
         return False
+
+    def sleep_resting(self) -> int:
+        """Put every movable body slower than ``settle_speed`` to sleep now (not after Bullet's 2 s);
+        returns how many stay awake. For long motions among many objects (a push through 50
+        blocks): blocks the tool brushed past cost a physics step as much as those it pushes.
+        One still touching a moving body is woken again by the next step."""
+        awake = 0
+        for b in self.movable - {self.robot.held}:
+            if np.linalg.norm(p.getBaseVelocity(b, physicsClientId=self.client)[0]) < self.config.settle_speed:
+                p.changeDynamics(b, -1, activationState=p.ACTIVATION_STATE_SLEEP, physicsClientId=self.client)
+            else:
+                awake += 1
+        return awake
 
     def _check_action(self, action: Action) -> str | None:
         b = TASK_BOUNDS

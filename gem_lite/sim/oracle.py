@@ -30,6 +30,8 @@ def oracle_action(env, rng: np.random.Generator | None = None) -> Action:
     rng = env.rng if rng is None else rng
     if not task.goals:
         raise OracleFailure("no goal left: the episode is complete")
+    if hasattr(task, "oracle_action"):  # a task whose goals the rules below cannot solve brings its own
+        return task.oracle_action(env, rng)
     goal = task.goals[0]
     matches = goal.matches.copy()
     n_obj, n_targ = matches.shape

@@ -1,9 +1,14 @@
-"""The UR5-like arm with its suction gripper: inverse kinematics, joint motion, suction.
+"""The UR5-like arm with its tool: inverse kinematics, joint motion, suction or a pushing spatula.
 
 Motion follows the benchmark: joint-space position control towards a target that moves a fixed
 0.01 rad per physics step (so the arm moves at constant joint speed), with IK on the suction tip.
 Unlike the benchmark, every loop is bounded by a **step budget**, never by wall-clock time, so
 results do not depend on how fast the machine is.
+
+Tools (the benchmark swaps the end-effector per task): ``"suction"`` (every pick-and-place task)
+or ``"spatula"`` (separating-piles, the push primitive). The spatula is a second body, a flat blade
+held under the tip by a fixed constraint, as the benchmark attaches its spatula; the arm's URDF and
+the suction tasks stay exactly as they are.
 """
 from __future__ import annotations
 
@@ -23,6 +28,17 @@ slightly longer arm, above the agent z cap of 0.28 m so the arm is never in the 
 _IK_LOWER = [-1.5 * np.pi, -2.3562, -17, -17, -17, -17]
 _IK_UPPER = [-0.5 * np.pi, 0, 17, 17, 17, 17]
 _IK_RANGE = [np.pi, 2.3562, 34, 34, 34, 34]
+
+TOOLS = ("suction", "spatula")
+
+SPATULA_BLADE = (0.10, 0.004, 0.02)
+"""Blade extents (m) in the tip frame: 10 cm across the push, 4 mm thick along it, 2 cm tall."""
+SPATULA_REACH = 0.003
+"""How far (m) the blade's lower edge reaches below the tip: at the benchmark's push height (tip at
+5 mm) the edge skims 2 mm above the table. The arm tracks the push line a few mm high rather than
+low (joint tolerance 0.01 rad), and 1 cm blocks must still be caught low: pushed at their lower
+half they slide; pushed at the top edge they tip over or slip under the blade (mu = 0.5)."""
+SPATULA_MASS = 0.05  # kg: light, so the constraint that carries it barely lags the tip
 
 # The tip pointing straight down with yaw 0; a yaw theta is Rz(theta) @ this.
 _R_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -58,13 +74,21 @@ class MotionConfig:
 
 
 class UR5Suction:
-    """The arm and its suction cup in one pybullet client (``client`` passed to every call)."""
+    """The arm and its tool in one pybullet client (``client`` passed to every call).
+
+    tool: "suction" (pick-and-place) or "spatula" (push). With the spatula, the suction tip's
+    collision is switched off, so the blade is the only part of the robot that touches anything;
+    ``tool_body`` is then the spatula's body id (None with the suction).
+    """
 
     URDF = ASSETS_DIR / "ur5_suction.urdf"
 
-    def __init__(self, client: int, motion: MotionConfig = MotionConfig()):
+    def __init__(self, client: int, motion: MotionConfig = MotionConfig(), tool: str = "suction"):
+        if tool not in TOOLS:
+            raise ValueError(f"unknown tool {tool!r}; valid tools: {', '.join(TOOLS)}")
         self.client = client
         self.motion = motion
+        self.tool = tool
         self.body = p.loadURDF(str(self.URDF), useFixedBase=True, physicsClientId=client)
         n = p.getNumJoints(self.body, physicsClientId=client)
         self.joints = [j for j in range(n)
@@ -72,7 +96,11 @@ class UR5Suction:
         self.tip = n - 1  # tool_tip is the last link of the URDF
         self.held: int | None = None  # body held by suction
         self._constraint: int | None = None
+        self._no_collision: int | None = None  # held body whose contact with the tip is off
+        self.tool_body: int | None = None
         self.reset()
+        if tool == "spatula":
+            self.tool_body = self._attach_spatula()
 
     # ----- joints ---------------------------------------------------------------------------
     def reset(self) -> None:
@@ -80,6 +108,36 @@ class UR5Suction:
         self.release()
         for j, q in zip(self.joints, HOME_JOINTS):
             p.resetJointState(self.body, j, q, physicsClientId=self.client)
+        if self.tool_body is not None:  # the spatula goes home with the tip
+            pos, quat = self.tip_pose()
+            p.resetBasePositionAndOrientation(self.tool_body, pos.tolist(), quat, physicsClientId=self.client)
+
+    def _attach_spatula(self) -> int:
+        """Build the blade at the tip (home pose) and hold it there with a fixed constraint.
+
+        The spatula's base frame is the tip frame (z along the tool, i.e. down when pointing down;
+        x across the blade). With the tip's yaw = atan2 of the push direction (``tool_quat``), tool
+        y is the push axis, so the blade's broad face meets what it pushes.
+        """
+        c = self.client
+        half = [s / 2 for s in SPATULA_BLADE]
+        blade_at = [0.0, 0.0, SPATULA_REACH - half[2]]  # tool z points down: the edge at +REACH
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, collisionFramePosition=blade_at,
+                                     physicsClientId=c)
+        # Visual: the blade and a short holder up to the suction rod (the benchmark's spatula has
+        # a holder too); the holder has no collision, only the blade pushes.
+        vis = p.createVisualShapeArray(
+            [p.GEOM_BOX, p.GEOM_BOX], halfExtents=[half, [0.006, 0.006, 0.015]],
+            visualFramePositions=[blade_at, [0.0, 0.0, SPATULA_REACH - SPATULA_BLADE[2] - 0.015]],
+            rgbaColors=[[0.75, 0.75, 0.78, 1.0], [0.15, 0.15, 0.15, 1.0]], physicsClientId=c)
+        pos, quat = self.tip_pose()
+        spatula = p.createMultiBody(SPATULA_MASS, col, vis, pos.tolist(), quat, physicsClientId=c)
+        p.changeDynamics(spatula, -1, lateralFriction=0.5, physicsClientId=c)
+        p.createConstraint(self.body, self.tip, spatula, -1, p.JOINT_FIXED, (0, 0, 0), (0, 0, 0), (0, 0, 0),
+                           physicsClientId=c)
+        # The suction tip sits inside the blade's sweep: without this it would push blocks too.
+        p.setCollisionFilterGroupMask(self.body, self.tip, 0, 0, physicsClientId=c)
+        return spatula
 
     def joint_positions(self) -> np.ndarray:
         states = p.getJointStates(self.body, self.joints, physicsClientId=self.client)
@@ -90,10 +148,13 @@ class UR5Suction:
         s = p.getLinkState(self.body, self.tip, computeForwardKinematics=True, physicsClientId=self.client)
         return np.array(s[4]), s[5]
 
-    def ik(self, position, yaw: float, check: bool = True) -> np.ndarray | None:
+    def ik(self, position, yaw: float, check: bool = True, near: np.ndarray | None = None) -> np.ndarray | None:
         """Joint angles placing the tip at ``position`` (world, m) pointing down with ``yaw``.
         None when ``check`` and the pose is unreachable (IK residual above ``ik_tolerance``);
-        the 1 mm descent steps skip the check, their start pose was checked already."""
+        the 1 mm descent steps skip the check, their start pose was checked already.
+        The wrist joints come wrapped to [-pi, pi) (the benchmark's rule), or, given ``near``
+        (joint angles), within pi of those, so that a move from ``near`` turns the wrists the
+        short way (the tool's world yaw then does not sweep a full turn on the way)."""
         q = p.calculateInverseKinematics(
             self.body, self.tip, targetPosition=list(map(float, position)), targetOrientation=tool_quat(yaw),
             lowerLimits=_IK_LOWER, upperLimits=_IK_UPPER, jointRanges=_IK_RANGE,
@@ -101,6 +162,8 @@ class UR5Suction:
             physicsClientId=self.client)
         q = np.array(q[: len(self.joints)])
         q[2:] = (q[2:] + np.pi) % (2 * np.pi) - np.pi  # wrap the wrist joints to [-pi, pi)
+        if near is not None:
+            q[2:] = near[2:] + (q[2:] - near[2:] + np.pi) % (2 * np.pi) - np.pi
         if check and np.linalg.norm(self._fk(q) - np.asarray(position)) > self.motion.ik_tolerance:
             return None
         return q
@@ -108,14 +171,26 @@ class UR5Suction:
     @contextmanager
     def posed(self, q: np.ndarray):
         """Temporarily teleport the arm to joints ``q`` (no physics step), restoring state after."""
-        saved = [(s[0], s[1]) for s in p.getJointStates(self.body, self.joints, physicsClientId=self.client)]
+        c = self.client
+        saved = [(s[0], s[1]) for s in p.getJointStates(self.body, self.joints, physicsClientId=c)]
+        tool_saved = None
+        if self.tool_body is not None:  # the constrained spatula does not follow a teleport by itself
+            tool_saved = (p.getBasePositionAndOrientation(self.tool_body, physicsClientId=c),
+                          p.getBaseVelocity(self.tool_body, physicsClientId=c))
         for j, qj in zip(self.joints, q):
-            p.resetJointState(self.body, j, qj, physicsClientId=self.client)
+            p.resetJointState(self.body, j, qj, physicsClientId=c)
+        if tool_saved is not None:
+            pos, quat = self.tip_pose()
+            p.resetBasePositionAndOrientation(self.tool_body, pos.tolist(), quat, physicsClientId=c)
         try:
             yield
         finally:
             for j, (qj, vj) in zip(self.joints, saved):
-                p.resetJointState(self.body, j, qj, vj, physicsClientId=self.client)
+                p.resetJointState(self.body, j, qj, vj, physicsClientId=c)
+            if tool_saved is not None:
+                (pos, quat), (lin, ang) = tool_saved
+                p.resetBasePositionAndOrientation(self.tool_body, pos, quat, physicsClientId=c)
+                p.resetBaseVelocity(self.tool_body, lin, ang, physicsClientId=c)
 
     def _fk(self, q: np.ndarray) -> np.ndarray:
         """Tip position for joints ``q``, computed on the live body and restored afterwards."""
@@ -155,15 +230,21 @@ class UR5Suction:
     def detect_contact(self) -> bool:
         return bool(self.contact_bodies())
 
-    def activate(self, movable: set[int]) -> bool:
+    def activate(self, movable: set[int], collide: bool = True) -> bool:
         """Suction on: attach the touched body with a fixed constraint if it is movable (rigid).
-        Returns True when something is now held."""
+        Returns True when something is now held. collide=False switches off the contact between
+        the tip and the held body until release: the constraint then holds it alone. (With the
+        contact on, as in the benchmark, a heavy body pulled by something else, a rope bead,
+        fights the contact against the constraint with tens of newtons and twists the wrist.)"""
         if self.held is not None:
             return True
         touching = [b for b in self.contact_bodies() if b in movable]
         if not touching:
             return False
         body = touching[-1]
+        if not collide:
+            p.setCollisionFilterPair(self.body, body, self.tip, -1, 0, physicsClientId=self.client)
+            self._no_collision = body
         p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.client)
         tip_com = p.getLinkState(self.body, self.tip, physicsClientId=self.client)[:2]  # COM frame
         obj_com = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
@@ -178,4 +259,6 @@ class UR5Suction:
     def release(self) -> None:
         if self._constraint is not None:
             p.removeConstraint(self._constraint, physicsClientId=self.client)
-        self._constraint, self.held = None, None
+        if self._no_collision is not None:
+            p.setCollisionFilterPair(self.body, self._no_collision, self.tip, -1, 1, physicsClientId=self.client)
+        self._constraint, self.held, self._no_collision = None, None, None

@@ -1,11 +1,15 @@
 """The task registry: CLI name -> task class. A new task is one small module plus one line here."""
 from __future__ import annotations
 
+from .align_rope import AlignRope
 from .put_block_in_bowl import PutBlockInBowl
+from .separating_piles import SeparatingPiles
 from .task import Goal, Target, Task, Zone, box_points
 
 TASKS: dict[str, type[Task]] = {
     PutBlockInBowl.name: PutBlockInBowl,
+    SeparatingPiles.name: SeparatingPiles,
+    AlignRope.name: AlignRope,
 }
 
 

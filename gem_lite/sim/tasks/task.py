@@ -92,7 +92,8 @@ class Task:
     """Base class. Subclasses set the class attributes and implement ``build(env, rng, split)``.
 
     name: registry name without the variant. variant: e.g. 'seen-colors'. Mutable state (goals,
-    progress) lives on the instance and is rebuilt by every ``reset``.
+    progress) lives on the instance and is rebuilt by every ``reset``. A task may also define
+    ``oracle_action(env, rng) -> Action``, which the generic oracle then defers to.
     """
 
     variant: str | None = None
@@ -101,6 +102,8 @@ class Task:
     pos_eps: ClassVar[float] = 0.01  # m, benchmark default
     rot_eps: ClassVar[float] = float(np.deg2rad(15))
     completion: ClassVar[str] = "task completed."
+    primitive: ClassVar[str] = "pick_place"  # or "push" (with the spatula); see sim.primitives
+    primitive_options: ClassVar[dict] = {}  # fields of that primitive's config this task overrides
 
     goals: list[Goal] = field(default_factory=list, init=False)
     max_steps: int = field(default=1, init=False)
