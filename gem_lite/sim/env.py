@@ -96,7 +96,7 @@ class Environment:
         p.setGravity(0, 0, -9.8, physicsClientId=self.client)
         p.setTimeStep(1.0 / self.config.hz, physicsClientId=self.client)
         self.ground, self.workspace = add_ground_and_workspace(self.client)
-        self.robot = UR5Suction(self.client, tool=self._primitive()[1])
+        self.robot = UR5Suction(self.client, tool=self._primitive()[1])  # suction, or the spatula to push
         self.objects: dict[int, tuple[np.ndarray, float]] = {}  # body -> (spawn xy, radius) for free space
         self.movable: set[int] = set()
         self.steps, self.sim_steps, self.failure = 0, 0, None
@@ -115,20 +115,22 @@ class Environment:
             raise RuntimeError("call reset() before step()")
         if self.done:
             raise RuntimeError("the episode is over (done is True); call reset() for a new one")
-        run, _ = self._primitive()
-        config = self.config.push if self.task.primitive == "push" else self.config.primitive
-        self.failure = self._check_action(action) or run(self, action, replace(config, **self.task.primitive_options))
+        run, _, config = self._primitive()
+        self.failure = self._check_action(action) or run(self, action, config)
         self.settled = self.settle()
         reward = self.task.reward(self)
         self.steps += 1
         return self.render(), reward, self.done, self.info()
 
     def _primitive(self):
-        """(function, tool) of the current task's primitive; unknown names list the valid ones."""
-        if self.task.primitive not in PRIMITIVES:
-            raise ValueError(f"task {self.task.full_name} declares unknown primitive {self.task.primitive!r}; "
+        """(function, robot tool, config with the task's overrides) of the task's primitive."""
+        name = self.task.primitive
+        if name not in PRIMITIVES:
+            raise ValueError(f"task {self.task.full_name} declares unknown primitive {name!r}; "
                              f"valid: {', '.join(PRIMITIVES)}")
-        return PRIMITIVES[self.task.primitive]
+        run, tool = PRIMITIVES[name]
+        config = {"pick_place": self.config.primitive, "push": self.config.push}[name]
+        return run, tool, replace(config, **self.task.primitive_options)
 
     @property
     def done(self) -> bool:

@@ -6,6 +6,9 @@ one visible in the oracle's top-down segmentation. Pick at a pixel drawn uniform
 object's visible mask, at the height of the oracle heightmap there, tool yaw 0. Place so that the
 object lands exactly on its nearest allowed target with the grasp offset preserved:
 place = target * (object^-1 * pick), with the object's orientation reduced to yaw.
+
+A task whose actions these rules do not fit defines its own ``oracle_action(env, rng)``, which is
+used instead (separating-piles: pushes, not picks).
 """
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ def oracle_action(env, rng: np.random.Generator | None = None) -> Action:
     rng = env.rng if rng is None else rng
     if not task.goals:
         raise OracleFailure("no goal left: the episode is complete")
-    if hasattr(task, "oracle_action"):  # a task whose goals the rules below cannot solve brings its own
+    if hasattr(task, "oracle_action"):
         return task.oracle_action(env, rng)
     goal = task.goals[0]
     matches = goal.matches.copy()
