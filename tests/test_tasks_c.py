@@ -166,6 +166,12 @@ def test_spatula_only_with_the_push_tasks(env):
     assert env.robot.tool == "spatula" and spatula is not None and spatula not in env.objects
     tip, _ = env.robot.tip_pose()
     assert np.allclose(p.getBasePositionAndOrientation(spatula, physicsClientId=env.client)[0], tip, atol=0.002)
+    for yaw in (0.0, 0.86, 2.5, -2.0):  # the blade faces the push direction: its normal (tool y) on the line
+        _, _, push_yaw = push_path((0.5, 0.0), (0.5 + np.cos(yaw), np.sin(yaw)))
+        with env.robot.posed(env.robot.ik((0.5, 0.2, 0.1), push_yaw, exact_yaw=True)):
+            quat = p.getBasePositionAndOrientation(spatula, physicsClientId=env.client)[1]
+            normal = np.reshape(p.getMatrixFromQuaternion(quat), (3, 3))[:, 1]
+        assert abs(normal[:2] @ [np.cos(yaw), np.sin(yaw)]) > 0.999, yaw
     env.reset(ROPE, 10001, "test")
     assert env.robot.tool == "suction" and env.robot.tool_body is None
 

@@ -18,6 +18,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .robot import wrists_near
+
 FLOOR = -0.01
 """Descents stop below this z (m): the ground at z = 0 is always touched before."""
 
@@ -117,8 +119,8 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
     if any(qi is None for qi in q):
         return "unreachable: inverse kinematics found no joint angles for a waypoint"
     if config.short_turn:  # carry and place with the wrists within pi of the lift's
-        q[2] = robot.ik(waypoints[2], yaws[2], near=q[1])
-        q[3] = robot.ik(waypoints[3], yaws[3], near=q[2])
+        q[2] = wrists_near(q[2], q[1])
+        q[3] = wrists_near(q[3], q[2])
     carry = config.speed if config.carry_speed is None else config.carry_speed
 
     if not robot.movej(q[0], env.step_simulation, config.speed):
@@ -148,7 +150,10 @@ class PushConfig:
     is moved this far backwards along the push direction (so the blade lands behind what it should
     push) and so is the end (so the push stops short). above: z of the approach and retreat (m).
     speed: rad per physics step while pushing (benchmark 0.003); travel_speed: elsewhere.
-    segment: m between the straight-line waypoints of the push."""
+    segment: m between the straight-line waypoints of the push. land_tolerance: rad, how close
+    every joint must come to the push start before the blade moves on (the arm's default 0.01 rad
+    leaves the tip up to 2 cm high, trailing the descent, and the blade would then come down on
+    the blocks it should get behind)."""
 
     height: float = 0.005
     start_back: float = 0.02
@@ -157,6 +162,7 @@ class PushConfig:
     speed: float = 0.003
     travel_speed: float = 0.01
     segment: float = 0.01
+    land_tolerance: float = 0.001
 
 
 def push_path(start_xy, end_xy, config: PushConfig = PushConfig()) -> tuple[np.ndarray, np.ndarray, float]:
@@ -189,7 +195,7 @@ def _move_line(env, a: np.ndarray, b: np.ndarray, yaw: float, config: PushConfig
     n = max(1, int(np.ceil(np.linalg.norm(b - a) / config.segment)))
     q_prev = robot.joint_positions()
     for k in range(1, n + 1):
-        q = robot.ik(a + (b - a) * k / n, yaw, check=False, near=q_prev)
+        q = robot.ik(a + (b - a) * k / n, yaw, check=False, near=q_prev, exact_yaw=True)
         if not robot.movej(q, env.step_simulation, config.speed):
             return False
         env.sleep_resting()
@@ -208,12 +214,15 @@ def push(env, action: Action, config: PushConfig = PushConfig()) -> str | None:
     except ValueError as e:
         return str(e)
     robot, up = env.robot, np.array([0.0, 0.0, config.above - config.height])
-    q = [robot.ik(w, yaw) for w in (start + up, start, end, end + up)]
+    q = [robot.ik(w, yaw, exact_yaw=True) for w in (start + up, start, end, end + up)]
     if any(qi is None for qi in q):
         return "unreachable: inverse kinematics found no joint angles for a push waypoint"
     if not robot.movej(q[0], env.step_simulation, config.travel_speed):
         return "motion step budget exhausted on the approach to the push"
     if not _move_line(env, start + up, start, yaw, replace(config, speed=config.travel_speed)):
+        return "motion step budget exhausted on the way down to the push"
+    q_start = robot.ik(start, yaw, check=False, near=robot.joint_positions(), exact_yaw=True)
+    if not robot.movej(q_start, env.step_simulation, config.travel_speed, tolerance=config.land_tolerance):
         return "motion step budget exhausted on the way down to the push"
     if not _move_line(env, start, end, yaw, config):
         return "motion step budget exhausted during the push"

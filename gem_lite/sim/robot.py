@@ -53,11 +53,33 @@ def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
     return (float(x), float(y), float(z), float(w))
 
 
+def wrists_near(q: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """(6,) joints ``q`` with the wrist joints (index 2 on, practically unlimited) shifted by
+    multiples of 2 pi to within pi of ``near``'s: the same tool pose, reached the short way."""
+    q = np.array(q, float)
+    q[2:] = near[2:] + (q[2:] - near[2:] + np.pi) % (2 * np.pi) - np.pi
+    return q
+
+
 def tool_quat(yaw: float) -> tuple[float, float, float, float]:
-    """Orientation (x, y, z, w) of the suction tip pointing down, turned by ``yaw`` about world z."""
+    """Orientation (x, y, z, w) of the suction tip pointing down, meant to be turned by ``yaw``
+    about world z.
+
+    Known flaw, kept so that pick-and-place (and its recorded demos) stay exactly as they were:
+    every tip-down orientation is a half turn (w = 0), where ``_matrix_to_quat`` takes the signs
+    of x and y from rounding noise, so the tool may come out turned by -yaw (plus a fixed offset)
+    instead of yaw. Use ``down_quat`` where the tool's yaw matters (the spatula)."""
     c, s = np.cos(yaw), np.sin(yaw)
     Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
     return _matrix_to_quat(Rz @ _R_DOWN)
+
+
+def down_quat(yaw: float) -> tuple[float, float, float, float]:
+    """Exact orientation (x, y, z, w) of Rz(yaw) @ _R_DOWN: the tip pointing down, tool y along
+    (-cos yaw, -sin yaw) and tool x along (sin yaw, -cos yaw). _R_DOWN is a half turn about
+    (1, -1, 0)/sqrt(2); composing with Rz(yaw) gives the closed form below (no sign guessing)."""
+    c, s = np.cos(yaw / 2), np.sin(yaw / 2)
+    return (float((c + s) / np.sqrt(2)), float((s - c) / np.sqrt(2)), 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -116,8 +138,8 @@ class UR5Suction:
         """Build the blade at the tip (home pose) and hold it there with a fixed constraint.
 
         The spatula's base frame is the tip frame (z along the tool, i.e. down when pointing down;
-        x across the blade). With the tip's yaw = atan2 of the push direction (``tool_quat``), tool
-        y is the push axis, so the blade's broad face meets what it pushes.
+        x across the blade). With the tip oriented by ``down_quat(atan2 of the push direction)``,
+        tool y lies on the push axis, so the blade's broad face meets what it pushes.
         """
         c = self.client
         half = [s / 2 for s in SPATULA_BLADE]
@@ -148,22 +170,25 @@ class UR5Suction:
         s = p.getLinkState(self.body, self.tip, computeForwardKinematics=True, physicsClientId=self.client)
         return np.array(s[4]), s[5]
 
-    def ik(self, position, yaw: float, check: bool = True, near: np.ndarray | None = None) -> np.ndarray | None:
+    def ik(self, position, yaw: float, check: bool = True, near: np.ndarray | None = None,
+           exact_yaw: bool = False) -> np.ndarray | None:
         """Joint angles placing the tip at ``position`` (world, m) pointing down with ``yaw``.
         None when ``check`` and the pose is unreachable (IK residual above ``ik_tolerance``);
         the 1 mm descent steps skip the check, their start pose was checked already.
         The wrist joints come wrapped to [-pi, pi) (the benchmark's rule), or, given ``near``
         (joint angles), within pi of those, so that a move from ``near`` turns the wrists the
-        short way (the tool's world yaw then does not sweep a full turn on the way)."""
+        short way (the tool's world yaw then does not sweep a full turn on the way).
+        exact_yaw: orient the tip with ``down_quat`` instead of the legacy ``tool_quat``."""
         q = p.calculateInverseKinematics(
-            self.body, self.tip, targetPosition=list(map(float, position)), targetOrientation=tool_quat(yaw),
+            self.body, self.tip, targetPosition=list(map(float, position)),
+            targetOrientation=down_quat(yaw) if exact_yaw else tool_quat(yaw),
             lowerLimits=_IK_LOWER, upperLimits=_IK_UPPER, jointRanges=_IK_RANGE,
             restPoses=HOME_JOINTS.tolist(), maxNumIterations=100, residualThreshold=1e-5,
             physicsClientId=self.client)
         q = np.array(q[: len(self.joints)])
         q[2:] = (q[2:] + np.pi) % (2 * np.pi) - np.pi  # wrap the wrist joints to [-pi, pi)
         if near is not None:
-            q[2:] = near[2:] + (q[2:] - near[2:] + np.pi) % (2 * np.pi) - np.pi
+            q = wrists_near(q, near)
         if check and np.linalg.norm(self._fk(q) - np.asarray(position)) > self.motion.ik_tolerance:
             return None
         return q
@@ -201,15 +226,18 @@ class UR5Suction:
         """Context: the arm swung behind its base (pan + pi), e.g. for the oracle's top-down render."""
         return self.posed(self.joint_positions() + np.array([np.pi, 0, 0, 0, 0, 0]))
 
-    def movej(self, target: np.ndarray, step_fn, speed: float | None = None, stop=None) -> bool:
+    def movej(self, target: np.ndarray, step_fn, speed: float | None = None, stop=None,
+              tolerance: float | None = None) -> bool:
         """Move towards joint angles ``target`` at constant joint speed; ``step_fn()`` advances
-        physics by one step. Returns True when reached (or when ``stop()`` became true, checked
-        before every step), False when the step budget ran out."""
+        physics by one step. Returns True when reached, every joint within ``tolerance`` rad
+        (default ``motion.tolerance``), or when ``stop()`` became true (checked before every
+        step); False when the step budget ran out."""
         speed = self.motion.speed if speed is None else speed
+        tolerance = self.motion.tolerance if tolerance is None else tolerance
         for _ in range(self.motion.max_steps):
             q = self.joint_positions()
             delta = target - q
-            if np.all(np.abs(delta) < self.motion.tolerance) or (stop is not None and stop()):
+            if np.all(np.abs(delta) < tolerance) or (stop is not None and stop()):
                 return True
             norm = np.linalg.norm(delta)
             p.setJointMotorControlArray(self.body, self.joints, p.POSITION_CONTROL,

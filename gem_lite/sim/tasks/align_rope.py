@@ -5,8 +5,12 @@ A green three-sided square (visual only, side = the rope length L = 0.283 m, ope
 rope must lie along one of four sides between two corners; bead i's target is
 a + (i + 0.5)(b - a)/20. Either end may go to either corner (match matrix identity + anti-identity).
 Reward = fraction of beads within 2 cm of an allowed target (pose metric, rotation ignored);
-max_steps = 20. Pick-and-place lifts only 2 cm (the benchmark's height 0.02), so a carried bead
-drags the rope along the table instead of swinging it through the air.
+max_steps = 20.
+
+Pick-and-place as the benchmark's for this task: lift only 2 cm and carry slowly (0.001 rad per
+physics step), so a carried bead drags the rope along the table instead of swinging it. Two more
+settings keep a pulled 0.1 kg bead from twisting the arm (``PickPlaceConfig``): the wrist turns
+the short way, and the tip does not also collide with the bead the suction holds.
 """
 from __future__ import annotations
 
@@ -52,7 +56,7 @@ class AlignRope(Task):
     pos_eps = 0.02
     completion = "done aligning the rope."
     template = "align the rope from {direction}"
-    primitive_options = {"lift": 0.02, "carry_speed": 0.001, "short_turn": True}
+    primitive_options = {"lift": 0.02, "carry_speed": 0.001, "short_turn": True, "hold_collides": False}
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         xy, yaw = env.random_pose(L, rng)
