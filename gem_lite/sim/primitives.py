@@ -68,7 +68,7 @@ class PickPlaceConfig:
     primitive ``speed``; align-rope 0.001); None = ``speed``. short_turn: turn the wrist the short
     way while carrying; False keeps the benchmark's wrapped wrist angles, with which a held object
     may spin a full extra turn on the way (harmless for a block, it winds up a rope).
-    hold_collides: the tip keeps touching what it holds (the benchmark; see ``UR5Suction.activate``)."""
+    grip: how the suction holds, "rigid" (the benchmark) or "pivot" (``UR5Suction.activate``)."""
 
     approach: float = 0.32
     lift: float = 0.32
@@ -76,7 +76,7 @@ class PickPlaceConfig:
     speed: float = 0.01
     carry_speed: float | None = None
     short_turn: bool = False
-    hold_collides: bool = True
+    grip: str = "rigid"
 
 
 def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_every: int = 10,
@@ -128,7 +128,7 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
     if not _descend(env, waypoints[0], action.pick.yaw, config.speed, config.descend_step):
         robot.movej(q[0], env.step_simulation, config.speed)
         return "nothing touched during the pick descent"
-    robot.activate(env.movable, collide=config.hold_collides)
+    robot.activate(env.movable, grip=config.grip)
     if not robot.movej(q[1], env.step_simulation, carry):
         return "motion step budget exhausted on the lift"
     if robot.held is None:  # missed grasp: release and back up, as the benchmark

@@ -258,19 +258,25 @@ class UR5Suction:
     def detect_contact(self) -> bool:
         return bool(self.contact_bodies())
 
-    def activate(self, movable: set[int], collide: bool = True) -> bool:
-        """Suction on: attach the touched body with a fixed constraint if it is movable (rigid).
-        Returns True when something is now held. collide=False switches off the contact between
-        the tip and the held body until release: the constraint then holds it alone. (With the
-        contact on, as in the benchmark, a heavy body pulled by something else, a rope bead,
-        fights the contact against the constraint with tens of newtons and twists the wrist.)"""
+    def activate(self, movable: set[int], grip: str = "rigid") -> bool:
+        """Suction on: attach the touched body if it is movable (rigid). Returns True when
+        something is now held.
+
+        grip "rigid" (the benchmark): a fixed constraint, and the tip keeps colliding with the
+        body. "pivot": a point-to-point constraint at the body's centre, so it may swivel under
+        the tip, and no tip contact with it until release. A rope bead needs the pivot: pulled by
+        its neighbours, a rigidly held 0.1 kg bead fights the tip contact against the constraint
+        with tens of newtons and twists the wrist off its target.
+        """
+        if grip not in ("rigid", "pivot"):
+            raise ValueError(f"unknown grip {grip!r}; valid: rigid, pivot")
         if self.held is not None:
             return True
         touching = [b for b in self.contact_bodies() if b in movable]
         if not touching:
             return False
         body = touching[-1]
-        if not collide:
+        if grip == "pivot":
             p.setCollisionFilterPair(self.body, body, self.tip, -1, 0, physicsClientId=self.client)
             self._no_collision = body
         p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.client)
@@ -278,8 +284,9 @@ class UR5Suction:
         obj_com = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
         inv = p.invertTransform(*tip_com)
         rel_pos, rel_quat = p.multiplyTransforms(inv[0], inv[1], obj_com[0], obj_com[1])
+        joint = p.JOINT_FIXED if grip == "rigid" else p.JOINT_POINT2POINT
         self._constraint = p.createConstraint(
-            self.body, self.tip, body, -1, p.JOINT_FIXED, (0, 0, 0), rel_pos, (0, 0, 0),
+            self.body, self.tip, body, -1, joint, (0, 0, 0), rel_pos, (0, 0, 0),
             parentFrameOrientation=rel_quat, physicsClientId=self.client)
         self.held = body
         return True
