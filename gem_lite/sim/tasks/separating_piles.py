@@ -54,8 +54,8 @@ class SeparatingPiles(Task):
     primitive = "push"
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
-        zone_colors = rng.choice(split_colors(self.variant, split), size=3, replace=False)
-        *zone_colors, block_color = (str(c) for c in zone_colors)
+        # Three distinct colours, the benchmark's order: [zone 1, zone 2, blocks].
+        *zone_colors, block_color = (str(c) for c in rng.choice(split_colors(self.variant, split), 3, replace=False))
 
         zones, zone_bodies = [], []
         for color in zone_colors:
