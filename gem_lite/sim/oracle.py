@@ -6,6 +6,9 @@ one visible in the oracle's top-down segmentation. Pick at a pixel drawn uniform
 object's visible mask, at the height of the oracle heightmap there, tool yaw 0. Place so that the
 object lands exactly on its nearest allowed target with the grasp offset preserved:
 place = target * (object^-1 * pick), with the object's orientation reduced to yaw.
+
+Beyond the benchmark: a goal with a ``pick_part`` (e.g. a mug's handle) restricts the pick pixels
+to those whose surface point lies on that part, at least the suction tip's radius inside it.
 """
 from __future__ import annotations
 
@@ -13,6 +16,10 @@ import numpy as np
 
 from ..perception.geometry import wrap_angle
 from .primitives import Action, Pose
+from .tasks.task import world_to_object
+
+TIP_RADIUS = 0.004
+"""m, the suction tip's radius: a pick on a part keeps the whole tip on it, not half over its edge."""
 
 
 class OracleFailure(RuntimeError):
@@ -53,7 +60,7 @@ def oracle_action(env, rng: np.random.Generator | None = None) -> Action:
     for i in np.argsort(dist)[::-1]:  # farthest first
         if dist[i] == 0.0:
             continue
-        rows, cols = np.nonzero(top.segmentation == goal.objects[i])
+        rows, cols = _pick_pixels(env, top, goal.objects[i], goal.pick_part)
         if len(rows) == 0:
             continue
         k = int(rng.integers(len(rows)))
@@ -61,6 +68,17 @@ def oracle_action(env, rng: np.random.Generator | None = None) -> Action:
         return Action(Pose(tuple(pick_xyz), 0.0), _place_pose(pick_xyz, poses[i], goal.targets[nearest[i]],
                                                                goal.rotations))
     raise OracleFailure(f"no object of the goal is visible or unplaced (task {task.full_name}, seed {env.seed})")
+
+
+def _pick_pixels(env, top, body: int, part=None) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of ``body``'s visible pixels, only those on ``part`` (object frame) if given."""
+    rows, cols = np.nonzero(top.segmentation == body)
+    if part is None:
+        return rows, cols
+    x, y = top.grid.pix_to_xy(rows, cols)
+    z = np.asarray(top.grid.bounds)[2, 0] + top.heightmap[rows, cols]
+    keep = part.contains(world_to_object(env.client, body, np.stack([x, y, z], -1)), margin=TIP_RADIUS)
+    return rows[keep], cols[keep]
 
 
 def _place_pose(pick_xyz: np.ndarray, obj_pose, target, rotations: bool) -> Pose:

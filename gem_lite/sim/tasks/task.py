@@ -13,6 +13,9 @@ is the change of cumulative progress; a goal is complete when its score is withi
 Zone metric (packing, separating-piles): each object carries sample points in its own frame
 (``box_points``: a 2 cm grid); the goal scores ``max_reward`` times the fraction of all points that
 lie inside the zone box (|x| < zx/2, |y| < zy/2, z < zmax in the zone frame).
+
+Pick parts (not in the benchmark; the paper's "mug by its handle"): a goal may name a ``Part``, a
+box in each object's own frame; the oracle then picks only inside it.
 """
 from __future__ import annotations
 
@@ -50,6 +53,39 @@ def box_points(size, spacing: float = 0.02) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
 
 
+def spawn_footprint(size_xy) -> tuple[float, float]:
+    """A rectangle of size (sx, sy) m -> (side for ``env.random_pose``, radius for ``env.register``).
+
+    Both describe its circumscribed circle (radius = half the diagonal), so the rectangle is clear
+    of its neighbours at any yaw; ``random_pose`` takes a square's side and uses side / sqrt(2).
+    """
+    radius = float(np.hypot(size_xy[0], size_xy[1])) / 2
+    return radius * np.sqrt(2), radius
+
+
+@dataclass(frozen=True)
+class Part:
+    """A part of an object that a grasp must land on: the box lo <= q <= hi, (3,) metres each, in
+    the object's own frame (its base position and orientation), e.g. a mug's handle."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+    def contains(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """(N,) bool: which (N, 3) object-frame points lie inside the part shrunk by ``margin`` m in
+        x and y (z is not shrunk: a top-down grasp point lies on the part's top face)."""
+        shrink = np.array([margin, margin, 0.0])
+        lo, hi = np.asarray(self.lo) + shrink, np.asarray(self.hi) - shrink
+        return np.all((points >= lo) & (points <= hi), axis=-1)
+
+
+def world_to_object(client: int, body: int, points: np.ndarray) -> np.ndarray:
+    """(N, 3) world points (m) -> the same points in ``body``'s frame (full 3-D base pose)."""
+    pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    rot = np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)  # object -> world
+    return (np.asarray(points, float) - np.asarray(pos)) @ rot
+
+
 @dataclass(frozen=True)
 class Goal:
     """One (sub-)goal of a task.
@@ -62,6 +98,7 @@ class Goal:
     place phrase names. instruction: the language goal shown while this goal is current.
     metric: "pose" (objects at targets) or "zone" (sample ``points`` inside ``zone``; the targets
     and matches then only guide the oracle). points: per object, (K, 3) in the object frame.
+    pick_part: where on each object the oracle must pick (None: anywhere on its visible mask).
     """
 
     objects: tuple[int, ...]
@@ -76,6 +113,7 @@ class Goal:
     metric: str = "pose"
     zone: Zone | None = None
     points: tuple[np.ndarray, ...] = ()
+    pick_part: Part | None = None
 
     def __post_init__(self):
         if self.matches.shape != (len(self.objects), len(self.targets)):
