@@ -88,3 +88,121 @@ def add_bowl(client: int, rgba, position, yaw: float = 0.0, fixed: bool = True) 
     body = _body(client, col, vis, 0.0 if fixed else 0.1, position, yaw)
     p.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=client)
     return body
+
+
+# ----- compound bodies of the sequential, packing and mug tasks --------------------------------
+def local_to_world(position, yaw: float, offset) -> list[float]:
+    """World position of ``offset`` (3,) m given in a frame at ``position`` turned by ``yaw``."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy, dz = offset
+    return [float(position[0] + c * dx - s * dy), float(position[1] + s * dx + c * dy), float(position[2] + dz)]
+
+
+def _compound(client: int, shapes: list, rgba, position, yaw: float, mass: float, friction: float = 1.0) -> int:
+    """One body from primitive ``shapes``: ("box", half extents (3,), offset (3,), local yaw) or
+    ("cylinder", (radius, length), offset, local yaw), offsets in the body frame; visual = collision."""
+    kinds = [p.GEOM_BOX if kind == "box" else p.GEOM_CYLINDER for kind, *_ in shapes]
+    half = [list(dims) if kind == "box" else [0, 0, 0] for kind, dims, *_ in shapes]
+    radii = [0.0 if kind == "box" else dims[0] for kind, dims, *_ in shapes]
+    lengths = [0.0 if kind == "box" else dims[1] for kind, dims, *_ in shapes]
+    pos = [list(map(float, offset)) for *_, offset, _ in shapes]
+    quat = [yaw_to_quat(a) for *_, a in shapes]
+    col = p.createCollisionShapeArray(kinds, radii=radii, halfExtents=half, lengths=lengths,
+                                      collisionFramePositions=pos, collisionFrameOrientations=quat,
+                                      physicsClientId=client)
+    vis = p.createVisualShapeArray(kinds, radii=radii, halfExtents=half, lengths=lengths,
+                                   visualFramePositions=pos, visualFrameOrientations=quat, physicsClientId=client)
+    body = _body(client, col, vis, mass, position, yaw, friction)
+    p.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=client)
+    return body
+
+
+STAND_TILE = 0.05  # m, side of a stacking-stand tile (5 mm thick)
+STAND_TILE_Y = (-0.05, 0.0, 0.05)  # tile centres along the stand's y: lightest, middle, darkest brown
+
+
+def add_stacking_stand(client: int, position, yaw: float, browns) -> tuple[int, int, int]:
+    """The block-pyramid base: three fixed 0.05 x 0.05 x 0.005 tiles along the stand's y at
+    ``STAND_TILE_Y``, coloured ``browns`` (3 RGBA, lightest first). ``position``: the middle tile's
+    centre (z = 0.0025 on the table). Separate bodies, so each tile is its own segmentation id
+    (the place phrase "the lightest brown block" names one tile). Returns the tile ids."""
+    return tuple(add_box(client, (STAND_TILE, STAND_TILE, 0.005), rgba, local_to_world(position, yaw, (0, y, 0)), yaw,
+                         fixed=True) for y, rgba in zip(STAND_TILE_Y, browns))
+
+
+HANOI_TILE = 0.12  # m, side of a Hanoi tile (1 cm thick)
+HANOI_ROD_Y = (-0.12, 0.0, 0.12)  # rod (and tile) centres along the stand's y
+HANOI_ROD = (0.005, 0.05, 0.03)  # rod radius, length and centre height above the tile centre (m)
+
+
+def add_hanoi_stand(client: int, position, yaw: float, browns) -> tuple[int, int, int]:
+    """The Towers-of-Hanoi stand: three fixed tiles 0.12 x 0.12 x 0.01 along the stand's y, each
+    with its rod (a cylinder r 0.005 m, 0.05 m long, friction 0.5), coloured ``browns``
+    (lightest first). ``position``: the middle tile's centre (z = 0.005). Returns the three
+    tile-and-rod ids, one per rod, so a place phrase such as "the lighter brown side" names one body."""
+    radius, length, height = HANOI_ROD
+    shapes = [("box", (HANOI_TILE / 2, HANOI_TILE / 2, 0.005), (0, 0, 0), 0.0),
+              ("cylinder", (radius, length), (0, 0, height), 0.0)]
+    return tuple(_compound(client, shapes, rgba, local_to_world(position, yaw, (0, y, 0)), yaw, 0.0, friction=0.5)
+                 for y, rgba in zip(HANOI_ROD_Y, browns))
+
+
+RING_INNER, RING_THICKNESS = 0.015, 0.01  # m, the benchmark's Hanoi disks
+RING_OUTER = (0.030, 0.035, 0.040)  # m, disks 0 (smallest), 1, 2
+
+
+def add_ring(client: int, outer_radius: float, rgba, position, yaw: float = 0.0, n_segments: int = 8) -> int:
+    """A Hanoi disk: a flat ring (inner radius 0.015 m, ``outer_radius``, 0.01 m thick, 0.1 kg) made
+    of ``n_segments`` radial boxes, so it is a true ring with a hole (a compound of convex pieces,
+    as the benchmark's 8-piece mesh), not a convex disk that would rest on the rod's top.
+    ``position``: its centre."""
+    tangential = outer_radius * np.tan(np.pi / n_segments)  # half width: segments meet at the rim
+    radial = (outer_radius - RING_INNER) / 2
+    shapes = []
+    for i in range(n_segments):
+        a = 2 * np.pi * i / n_segments
+        r = RING_INNER + radial
+        shapes.append(("box", (radial, tangential, RING_THICKNESS / 2), (r * np.cos(a), r * np.sin(a), 0), a))
+    return _compound(client, shapes, rgba, position, yaw, 0.1)
+
+
+CONTAINER_WALL = 0.002  # m, floor and wall thickness of the brown box
+
+
+def add_container(client: int, size, rgba, position, yaw: float = 0.0) -> int:
+    """An open box (the benchmark's container): a 2 mm floor and four 2 mm walls, outer size
+    ``size`` (zx, zy, zh) m, fixed, friction 0.3. ``position``: its centre (z = zh / 2 on the
+    table, so its floor is at z = 0)."""
+    zx, zy, zh = size
+    t = CONTAINER_WALL
+    shapes = [("box", (zx / 2, zy / 2, t / 2), (0, 0, -zh / 2 + t / 2), 0.0),
+              ("box", (t / 2, zy / 2, zh / 2), (zx / 2 - t / 2, 0, 0), 0.0),
+              ("box", (t / 2, zy / 2, zh / 2), (-zx / 2 + t / 2, 0, 0), 0.0),
+              ("box", (zx / 2, t / 2, zh / 2), (0, zy / 2 - t / 2, 0), 0.0),
+              ("box", (zx / 2, t / 2, zh / 2), (0, -zy / 2 + t / 2, 0), 0.0)]
+    return _compound(client, shapes, rgba, position, yaw, 0.0, friction=0.3)
+
+
+MUG_RADIUS, MUG_HEIGHT, MUG_WALL = 0.03, 0.06, 0.005  # m, outer radius, height, wall thickness
+MUG_HANDLE = ((MUG_RADIUS, -0.01, 0.012), (MUG_RADIUS + 0.025, 0.01, MUG_HEIGHT))
+"""(lo, hi) of the handle in the mug frame (m): a C-shaped loop 2.5 cm out along +x, 2 cm wide."""
+
+
+def add_mug(client: int, rgba, position, yaw: float = 0.0, n_walls: int = 12) -> int:
+    """A mug (0.1 kg): a hollow cylinder (floor disk + ring of ``n_walls`` wall boxes, outer radius
+    0.03 m, 0.06 m tall) with a C-shaped handle of three boxes on its +x side (box ``MUG_HANDLE``
+    in the mug frame; its top arm is flush with the rim, so from above the handle is a 2.5 x 2 cm
+    strip). ``position``: the centre of its bottom (z = 0 on the table)."""
+    shapes = [("cylinder", (MUG_RADIUS - MUG_WALL, MUG_WALL), (0, 0, MUG_WALL / 2), 0.0)]
+    r, tangential = MUG_RADIUS - MUG_WALL / 2, np.pi * MUG_RADIUS / n_walls * 1.1  # a little overlap
+    for i in range(n_walls):
+        a = 2 * np.pi * i / n_walls
+        shapes.append(("box", (MUG_WALL / 2, tangential, MUG_HEIGHT / 2),
+                       (r * np.cos(a), r * np.sin(a), MUG_HEIGHT / 2), a))
+    (x0, y0, z0), (x1, y1, z1) = MUG_HANDLE
+    bar, w = 0.008, (y1 - y0) / 2  # bar thickness, half width
+    x0 -= MUG_WALL / 2  # the arms reach into the wall so the handle is one solid piece with it
+    shapes += [("box", ((x1 - x0) / 2, w, bar / 2), ((x0 + x1) / 2, 0, z1 - bar / 2), 0.0),  # top arm
+               ("box", ((x1 - x0) / 2, w, bar / 2), ((x0 + x1) / 2, 0, z0 + bar / 2), 0.0),  # bottom arm
+               ("box", (bar / 2, w, (z1 - z0) / 2), (x1 - bar / 2, 0, (z0 + z1) / 2), 0.0)]  # outer bar
+    return _compound(client, shapes, rgba, position, yaw, 0.1)
