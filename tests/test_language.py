@@ -18,7 +18,8 @@ CASES = [  # instruction, task, pick phrase, place phrase
     ("push the pile of blue blocks into the green square", "separating-piles", "blue block", "green square"),
     ("align the rope from front left tip to front right tip", "align-rope", "rope",
      "front left tip to front right tip"),
-    ("pick the red mug by its handle and place it in the brown box", "mug-by-handle", "red mug", "brown box"),
+    ("pick the red mug by its handle and place it in the brown box", "pick-object-part-in-box", "red mug",
+     "brown box"),
 ]
 
 

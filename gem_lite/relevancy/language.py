@@ -67,7 +67,7 @@ TEMPLATES: tuple[Template, ...] = (
              "{block_color} block", "{square_color} square"),
     Template("align-rope", "align the rope from {direction}",
              r"align the rope from (?P<direction>.+)", "rope", "{direction}"),
-    Template("mug-by-handle", "pick the {colour} mug by its handle and place it in the brown box",
+    Template("pick-object-part-in-box", "pick the {colour} mug by its handle and place it in the brown box",
              r"pick the (?P<colour>.+?) mug by its handle and place it in the (?P<box>brown) box",
              "{colour} mug", "{box} box"),
 )

@@ -1,11 +1,19 @@
 """The task registry: CLI name -> task class. A new task is one small module plus one line here."""
 from __future__ import annotations
 
+from .packing_boxes_pairs import PackingBoxesPairs
+from .pick_object_part_in_box import PickObjectPartInBox
 from .put_block_in_bowl import PutBlockInBowl
-from .task import Goal, Target, Task, Zone, box_points
+from .stack_block_pyramid_seq import StackBlockPyramidSeq
+from .task import Goal, Part, Target, Task, Zone, box_points
+from .towers_of_hanoi_seq import TowersOfHanoiSeq
 
 TASKS: dict[str, type[Task]] = {
     PutBlockInBowl.name: PutBlockInBowl,
+    StackBlockPyramidSeq.name: StackBlockPyramidSeq,
+    TowersOfHanoiSeq.name: TowersOfHanoiSeq,
+    PackingBoxesPairs.name: PackingBoxesPairs,
+    PickObjectPartInBox.name: PickObjectPartInBox,
 }
 
 
@@ -28,4 +36,4 @@ def make_task(full_name: str) -> Task:
     raise ValueError(f"unknown task {full_name!r}; valid tasks: {', '.join(task_names())}")
 
 
-__all__ = ["TASKS", "Goal", "Target", "Task", "Zone", "box_points", "make_task", "task_names"]
+__all__ = ["TASKS", "Goal", "Part", "Target", "Task", "Zone", "box_points", "make_task", "task_names"]
