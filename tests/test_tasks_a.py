@@ -1,0 +1,177 @@
+"""The stacking, Hanoi, box-packing and mug-by-handle tasks: oracle success, determinism, colour
+splits, the handle rule, instruction parsing, replays, and the helpers they rest on."""
+import collections
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from gem_lite.perception.geometry import wrap_angle
+from gem_lite.relevancy.language import parse_instruction
+from gem_lite.sim import Action, EnvConfig, Environment, Pose, SceneError, evaluate, make_task, oracle_action
+from gem_lite.sim.assets import MUG_HEIGHT, MUG_RADIUS, MUG_WALL
+from gem_lite.sim.colors import COLORS, EVAL_COLORS, TRAIN_COLORS
+from gem_lite.sim.rollout import Oracle, run_episode
+from gem_lite.sim.tasks.packing_boxes_pairs import MARGIN, MIN_DIM, kd_split
+from gem_lite.sim.tasks.pick_object_part_in_box import HANDLE
+from gem_lite.sim.tasks.stack_block_pyramid_seq import PLACES
+from gem_lite.sim.tasks.task import world_to_object
+from gem_lite.sim.tasks.towers_of_hanoi_seq import ROD_NAMES, SOLUTION, hanoi_moves
+from gem_lite.viz import decode_commands
+from gem_lite.viz.replay import replay_html
+
+TASKS_A = ["stack-block-pyramid-seq", "towers-of-hanoi-seq", "packing-boxes-pairs", "pick-object-part-in-box"]
+VARIANTS = [f"{t}-{v}" for t in TASKS_A for v in ("seen-colors", "unseen-colors")]
+MUG = "pick-object-part-in-box-seen-colors"
+
+
+def color_name(env, body):
+    rgb = np.array(p.getVisualShapeData(body, physicsClientId=env.client)[0][7][:3]) * 255
+    return min(COLORS, key=lambda c: np.abs(np.array(COLORS[c]) - rgb).sum())
+
+
+def goal_objects(env) -> list[int]:
+    """Every body some goal of the episode moves (call right after reset: all goals are there)."""
+    return sorted({b for g in env.task.goals for b in g.objects})
+
+
+@pytest.mark.parametrize("task", VARIANTS)
+def test_oracle_scores_at_least_99_on_20_test_seeds(env, task):
+    result = evaluate(None, task, "test", 20, env=env, progress=False)
+    assert result.score >= 99, [r for r in result.records if r["total_reward"] < 0.99]
+
+
+@pytest.mark.parametrize("task", [f"{t}-unseen-colors" for t in TASKS_A])
+def test_same_seed_same_scene_and_instructions(env, task):
+    def scene(seed):
+        _, info = env.reset(task, seed, "test")
+        return info["objects"], [g.instruction for g in env.task.goals]
+    a, b = scene(10003), scene(10003)
+    assert a == b
+    assert scene(10005)[0] != a[0]
+
+
+@pytest.mark.parametrize("task,split,palette", [(f"{t}-unseen-colors", "test", EVAL_COLORS) for t in TASKS_A]
+                         + [(f"{t}-seen-colors", "test", TRAIN_COLORS) for t in TASKS_A]
+                         + [("towers-of-hanoi-seq-unseen-colors", "train", TRAIN_COLORS)])
+def test_goal_objects_take_the_split_colours(env, task, split, palette):
+    used = set()
+    for seed in range(10001 if split == "test" else 0, (10001 if split == "test" else 0) + 16, 2):
+        env.reset(task, seed, split)
+        names = {color_name(env, b) for b in goal_objects(env)}
+        assert names <= set(palette), (seed, names)
+        instructions = " ".join(g.instruction for g in env.task.goals)
+        assert all(n in instructions for n in names), (seed, names, instructions)
+        used |= names
+    if palette is EVAL_COLORS:
+        assert used & {"orange", "purple", "pink", "white"}  # truly unseen colours do appear
+
+
+def test_mug_counts_only_when_carried_by_its_handle(env):
+    env.reset(MUG, 10001, "test")
+    goal = env.task.goals[0]
+    mug, zone = goal.objects[0], goal.zone
+    pos, yaw = env.task.object_pose(env, mug)
+    rim = np.array([-(MUG_RADIUS - MUG_WALL / 2), 0.0, MUG_HEIGHT])  # on the rim, opposite the handle
+    rot = lambda a: np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    pick = pos + rot(yaw) @ rim
+    place = np.asarray(zone.pose.position) + rot(zone.pose.yaw) @ rim  # mug centred in the box
+    place[2] = pick[2] + 0.03
+    action = Action(Pose(tuple(pick), 0.0), Pose(tuple(place), float(wrap_angle(zone.pose.yaw - yaw))))
+    _, reward, done, info = env.step(action)
+    assert env.task.grasp_on_part is False and info["failure"] is None
+    assert env.task.zone_fraction(env, goal) == 1.0  # the mug did land in the box ...
+    assert reward == 0 and env.task.total_reward == 0 and not done  # ... but carried by its body
+
+    env.reset(MUG, 10001, "test")
+    action = oracle_action(env)
+    assert HANDLE.contains(world_to_object(env.client, mug, np.array([action.pick.position])))[0]
+    _, reward, done, info = env.step(action)
+    assert env.task.grasp_on_part is True
+    assert reward == pytest.approx(1.0) and done and info["instruction"] == env.task.completion
+
+
+def expected_phrases(env, task: str) -> list[tuple[str, str]]:
+    """(pick, place) phrases of every goal, built from the scene's colours, not from the instructions."""
+    c = env.task.colors
+    if task.startswith("stack-block-pyramid"):
+        names = {f"c{i}": k for i, k in enumerate(c["blocks"])}
+        return [(f"{c['blocks'][i]} block", PLACES[i].format(**names)[len("the "):]) for i in range(6)]
+    if task.startswith("towers-of-hanoi"):
+        return [(f"{c['rings'][ring]} ring", ROD_NAMES[rod]) for ring, rod in SOLUTION]
+    if task.startswith("packing-boxes-pairs"):
+        return [(" and ".join(c["pick"]) + " block", "brown box")]
+    return [(f"{c['pick']} mug", "brown box")]
+
+
+@pytest.mark.parametrize("task", [f"{t}-seen-colors" for t in TASKS_A])
+def test_instructions_parse_into_the_pick_and_place_phrases(env, task):
+    env.reset(task, 10001, "test")
+    parsed = [parse_instruction(g.instruction, task=task) for g in env.task.goals]
+    assert [(g.pick, g.place) for g in parsed] == expected_phrases(env, task)
+    assert [parse_instruction(g.instruction).task for g in env.task.goals] == \
+        [parsed[0].task] * len(parsed)  # the free parse finds the same template
+
+
+@pytest.mark.parametrize("task", [f"{t}-seen-colors" for t in TASKS_A])
+def test_replay_html_renders_every_visual_shape(env, task):
+    record = run_episode(env, Oracle(env), task, 10001, "test")
+    page, rewards = replay_html(task, 10001, "test", record.actions[:1], env=env)
+    assert rewards == record.rewards[:1]  # the replay re-runs the same episode
+    expected = collections.Counter()
+    for i in range(p.getNumBodies(physicsClientId=env.client)):
+        body = p.getBodyUniqueId(i, physicsClientId=env.client)
+        expected[body] += len(p.getVisualShapeData(body, physicsClientId=env.client))
+    embedded = collections.Counter(int(c["path"].split("/")[3].split("_")[0])
+                                   for c in decode_commands(page) if c["type"] == "set_object")
+    assert embedded == expected
+
+
+def test_unknown_variant_lists_the_valid_ones():
+    with pytest.raises(ValueError, match="valid variants: seen-colors, unseen-colors, full"):
+        make_task("towers-of-hanoi-seq-fancy-colors")
+    assert make_task("pick-object-part-in-box-full").variant == "full"
+
+
+def test_scene_that_cannot_be_placed_raises_with_the_seed():
+    with Environment(EnvConfig(spawn_tries=1)) as e:  # one draw per object: some box must collide
+        with pytest.raises(SceneError, match="seed 10001"):
+            e.reset("packing-boxes-pairs-seen-colors", 10001, "test")
+
+
+def test_hanoi_solution_is_the_benchmark_sequence_and_legal():
+    assert SOLUTION == ((0, 2), (1, 1), (0, 1), (2, 2), (0, 0), (1, 2), (0, 2))
+    for n in (3, 4, 5):
+        rods = [list(range(n - 1, -1, -1)), [], []]  # each rod lists its rings bottom to top
+        for ring, rod in hanoi_moves(n):
+            source = next(r for r in rods if r and r[-1] == ring)  # only a top ring can move
+            assert not rods[rod] or rods[rod][-1] > ring  # never onto a smaller ring
+            rods[rod].append(source.pop())
+        assert rods[2] == list(range(n - 1, -1, -1)) and len(hanoi_moves(n)) == 2 ** n - 1
+
+
+def test_rings_have_holes_and_rest_around_the_rod(env):
+    env.reset("towers-of-hanoi-seq-seen-colors", 10001, "test")
+    rings = [env.task.goals[i].objects[0] for i in (0, 1, 3)]  # rings 0, 1, 2 (first moves)
+    z = [env.task.object_pose(env, r)[0][2] for r in rings]
+    # Tile top at 0.01, rings 1 cm thick: stacked largest first down the 5 cm rod (a disk without a
+    # hole would rest on the rod's top at 0.06).
+    np.testing.assert_allclose(z, [0.035, 0.025, 0.015], atol=0.002)
+
+
+def test_kd_split_tiles_the_container_with_margins():
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        size = np.array([*rng.uniform(0.05, 0.3, 2), 0.05])
+        lo, hi = np.array([MARGIN, MARGIN, 0]), size - [MARGIN, MARGIN, 0]
+        leaves = kd_split(lo, hi, rng)
+        area = sum(np.prod((b - a)[:2]) for a, b in leaves)
+        for i, (a, b) in enumerate(leaves):
+            assert np.all(a >= lo - 1e-12) and np.all(b <= hi + 1e-12)
+            side = (b - a)[:2]
+            assert np.all(side <= 2 * MIN_DIM)
+            assert np.all(side >= np.minimum(MIN_DIM - MARGIN / 2, (hi - lo)[:2]) - 1e-12)
+            for a2, b2 in leaves[i + 1:]:  # disjoint, at least MARGIN apart along some axis
+                gap = np.maximum(a2[:2] - b[:2], a[:2] - b2[:2])
+                assert gap.max() >= MARGIN - 1e-12
+        assert area <= np.prod((hi - lo)[:2]) + 1e-12
