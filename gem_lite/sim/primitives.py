@@ -11,6 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+DESCEND_TOLERANCE = 1e-3
+"""rad, joint tolerance of each 1 mm descent step, so that the descent really moves 1 mm a step."""
+
 FLOOR = -0.01
 """Descents stop below this z (m): the ground at z = 0 is always touched before."""
 
@@ -78,8 +81,10 @@ def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_e
             if robot.detect_contact():
                 return True
             # A target below the surface is never reached: stop the move at the first contact.
+            # A 1 mm step turns the joints by ~0.003 rad, under movej's 0.01 rad tolerance: without a
+            # finer one the targets are skipped and the tip descends at 0.01 rad/step (~1.8 m/s).
             if not robot.movej(q_prev + (q_next - q_prev) * k / ik_every, env.step_simulation, speed,
-                               stop=robot.detect_contact):
+                               stop=robot.detect_contact, tolerance=DESCEND_TOLERANCE):
                 return False
         z, q_prev = z_next, q_next
     return robot.detect_contact()

@@ -29,11 +29,23 @@ _R_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    """(3, 3) rotation -> quaternion (x, y, z, w)."""
-    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    x = np.copysign(np.sqrt(max(0.0, 1 + R[0, 0] - R[1, 1] - R[2, 2])) / 2, R[2, 1] - R[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2, R[0, 2] - R[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1 - R[0, 0] - R[1, 1] + R[2, 2])) / 2, R[1, 0] - R[0, 1])
+    """(3, 3) rotation -> quaternion (x, y, z, w) by Shepperd's method: divide by the largest of
+    4w^2, 4x^2, 4y^2, 4z^2. (Copying signs from R - R^T fails for half turns, where R - R^T = 0:
+    every tool pose pointing down is a half turn.)"""
+    t = np.trace(R)
+    k = int(np.argmax([t, R[0, 0], R[1, 1], R[2, 2]]))
+    if k == 0:
+        w = np.sqrt(1 + t) / 2
+        x, y, z = (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)
+    elif k == 1:
+        x = np.sqrt(1 + R[0, 0] - R[1, 1] - R[2, 2]) / 2
+        w, y, z = (R[2, 1] - R[1, 2]) / (4 * x), (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x)
+    elif k == 2:
+        y = np.sqrt(1 - R[0, 0] + R[1, 1] - R[2, 2]) / 2
+        w, x, z = (R[0, 2] - R[2, 0]) / (4 * y), (R[0, 1] + R[1, 0]) / (4 * y), (R[1, 2] + R[2, 1]) / (4 * y)
+    else:
+        z = np.sqrt(1 - R[0, 0] - R[1, 1] + R[2, 2]) / 2
+        w, x, y = (R[1, 0] - R[0, 1]) / (4 * z), (R[0, 2] + R[2, 0]) / (4 * z), (R[1, 2] + R[2, 1]) / (4 * z)
     return (float(x), float(y), float(z), float(w))
 
 
@@ -126,15 +138,17 @@ class UR5Suction:
         """Context: the arm swung behind its base (pan + pi), e.g. for the oracle's top-down render."""
         return self.posed(self.joint_positions() + np.array([np.pi, 0, 0, 0, 0, 0]))
 
-    def movej(self, target: np.ndarray, step_fn, speed: float | None = None, stop=None) -> bool:
+    def movej(self, target: np.ndarray, step_fn, speed: float | None = None, stop=None,
+              tolerance: float | None = None) -> bool:
         """Move towards joint angles ``target`` at constant joint speed; ``step_fn()`` advances
         physics by one step. Returns True when reached (or when ``stop()`` became true, checked
         before every step), False when the step budget ran out."""
         speed = self.motion.speed if speed is None else speed
+        tolerance = self.motion.tolerance if tolerance is None else tolerance
         for _ in range(self.motion.max_steps):
             q = self.joint_positions()
             delta = target - q
-            if np.all(np.abs(delta) < self.motion.tolerance) or (stop is not None and stop()):
+            if np.all(np.abs(delta) < tolerance) or (stop is not None and stop()):
                 return True
             norm = np.linalg.norm(delta)
             p.setJointMotorControlArray(self.body, self.joints, p.POSITION_CONTROL,
@@ -172,10 +186,14 @@ class UR5Suction:
         self._constraint = p.createConstraint(
             self.body, self.tip, body, -1, p.JOINT_FIXED, (0, 0, 0), rel_pos, (0, 0, 0),
             parentFrameOrientation=rel_quat, physicsClientId=self.client)
+        # The tip stops colliding with what it holds: the constraint froze the tip a little inside
+        # the object (contact is detected a step late), and contact and constraint would fight.
+        p.setCollisionFilterPair(self.body, body, self.tip, -1, 0, physicsClientId=self.client)
         self.held = body
         return True
 
     def release(self) -> None:
         if self._constraint is not None:
             p.removeConstraint(self._constraint, physicsClientId=self.client)
+            p.setCollisionFilterPair(self.body, self.held, self.tip, -1, 1, physicsClientId=self.client)
         self._constraint, self.held = None, None
