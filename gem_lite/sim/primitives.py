@@ -20,6 +20,9 @@ import numpy as np
 
 from .robot import wrists_near
 
+DESCEND_TOLERANCE = 1e-3
+"""rad, joint tolerance of each 1 mm descent step, so that the descent really moves 1 mm a step."""
+
 FLOOR = -0.01
 """Descents stop below this z (m): the ground at z = 0 is always touched before."""
 
@@ -99,8 +102,10 @@ def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_e
             if robot.detect_contact():
                 return True
             # A target below the surface is never reached: stop the move at the first contact.
+            # A 1 mm step turns the joints by ~0.003 rad, under movej's 0.01 rad tolerance: without a
+            # finer one the targets are skipped and the tip descends at 0.01 rad/step (~1.8 m/s).
             if not robot.movej(q_prev + (q_next - q_prev) * k / ik_every, env.step_simulation, speed,
-                               stop=robot.detect_contact):
+                               stop=robot.detect_contact, tolerance=DESCEND_TOLERANCE):
                 return False
         z, q_prev = z_next, q_next
     return robot.detect_contact()
@@ -195,7 +200,7 @@ def _move_line(env, a: np.ndarray, b: np.ndarray, yaw: float, config: PushConfig
     n = max(1, int(np.ceil(np.linalg.norm(b - a) / config.segment)))
     q_prev = robot.joint_positions()
     for k in range(1, n + 1):
-        q = robot.ik(a + (b - a) * k / n, yaw, check=False, near=q_prev, exact_yaw=True)
+        q = robot.ik(a + (b - a) * k / n, yaw, check=False, near=q_prev)
         if not robot.movej(q, env.step_simulation, config.speed):
             return False
         env.sleep_resting()
@@ -214,14 +219,14 @@ def push(env, action: Action, config: PushConfig = PushConfig()) -> str | None:
     except ValueError as e:
         return str(e)
     robot, up = env.robot, np.array([0.0, 0.0, config.above - config.height])
-    q = [robot.ik(w, yaw, exact_yaw=True) for w in (start + up, start, end, end + up)]
+    q = [robot.ik(w, yaw) for w in (start + up, start, end, end + up)]
     if any(qi is None for qi in q):
         return "unreachable: inverse kinematics found no joint angles for a push waypoint"
     if not robot.movej(q[0], env.step_simulation, config.travel_speed):
         return "motion step budget exhausted on the approach to the push"
     if not _move_line(env, start + up, start, yaw, replace(config, speed=config.travel_speed)):
         return "motion step budget exhausted on the way down to the push"
-    q_start = robot.ik(start, yaw, check=False, near=robot.joint_positions(), exact_yaw=True)
+    q_start = robot.ik(start, yaw, check=False, near=robot.joint_positions())
     if not robot.movej(q_start, env.step_simulation, config.travel_speed, tolerance=config.land_tolerance):
         return "motion step budget exhausted on the way down to the push"
     if not _move_line(env, start, end, yaw, config):

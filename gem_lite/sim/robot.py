@@ -44,15 +44,6 @@ SPATULA_MASS = 0.05  # kg: light, so the constraint that carries it barely lags 
 _R_DOWN = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
-def _matrix_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    """(3, 3) rotation -> quaternion (x, y, z, w)."""
-    w = np.sqrt(max(0.0, 1 + R[0, 0] + R[1, 1] + R[2, 2])) / 2
-    x = np.copysign(np.sqrt(max(0.0, 1 + R[0, 0] - R[1, 1] - R[2, 2])) / 2, R[2, 1] - R[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2, R[0, 2] - R[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1 - R[0, 0] - R[1, 1] + R[2, 2])) / 2, R[1, 0] - R[0, 1])
-    return (float(x), float(y), float(z), float(w))
-
-
 def wrists_near(q: np.ndarray, near: np.ndarray) -> np.ndarray:
     """(6,) joints ``q`` with the wrist joints (index 2 on, practically unlimited) shifted by
     multiples of 2 pi to within pi of ``near``'s: the same tool pose, reached the short way."""
@@ -62,22 +53,12 @@ def wrists_near(q: np.ndarray, near: np.ndarray) -> np.ndarray:
 
 
 def tool_quat(yaw: float) -> tuple[float, float, float, float]:
-    """Orientation (x, y, z, w) of the suction tip pointing down, meant to be turned by ``yaw``
-    about world z.
+    """Orientation (x, y, z, w) of the tip pointing down, turned by ``yaw`` about world z: the
+    rotation Rz(yaw) @ _R_DOWN, tool y along (-cos yaw, -sin yaw), tool x along (sin yaw, -cos yaw).
 
-    Known flaw, kept so that pick-and-place (and its recorded demos) stay exactly as they were:
-    every tip-down orientation is a half turn (w = 0), where ``_matrix_to_quat`` takes the signs
-    of x and y from rounding noise, so the tool may come out turned by -yaw (plus a fixed offset)
-    instead of yaw. Use ``down_quat`` where the tool's yaw matters (the spatula)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-    return _matrix_to_quat(Rz @ _R_DOWN)
-
-
-def down_quat(yaw: float) -> tuple[float, float, float, float]:
-    """Exact orientation (x, y, z, w) of Rz(yaw) @ _R_DOWN: the tip pointing down, tool y along
-    (-cos yaw, -sin yaw) and tool x along (sin yaw, -cos yaw). _R_DOWN is a half turn about
-    (1, -1, 0)/sqrt(2); composing with Rz(yaw) gives the closed form below (no sign guessing)."""
+    _R_DOWN is a half turn about (1, -1, 0)/sqrt(2), and so is every tip-down orientation (w = 0).
+    Converting the matrix with signs taken from R - R^T (zero for half turns) used to give the yaw
+    pi - yaw; the closed form of Rz(yaw) composed with that half turn has no sign to guess."""
     c, s = np.cos(yaw / 2), np.sin(yaw / 2)
     return (float((c + s) / np.sqrt(2)), float((s - c) / np.sqrt(2)), 0.0, 0.0)
 
@@ -118,7 +99,6 @@ class UR5Suction:
         self.tip = n - 1  # tool_tip is the last link of the URDF
         self.held: int | None = None  # body held by suction
         self._constraint: int | None = None
-        self._no_collision: int | None = None  # held body whose contact with the tip is off
         self.tool_body: int | None = None
         self.reset()
         if tool == "spatula":
@@ -138,7 +118,7 @@ class UR5Suction:
         """Build the blade at the tip (home pose) and hold it there with a fixed constraint.
 
         The spatula's base frame is the tip frame (z along the tool, i.e. down when pointing down;
-        x across the blade). With the tip oriented by ``down_quat(atan2 of the push direction)``,
+        x across the blade). With the tip oriented by ``tool_quat(atan2 of the push direction)``,
         tool y lies on the push axis, so the blade's broad face meets what it pushes.
         """
         c = self.client
@@ -170,18 +150,16 @@ class UR5Suction:
         s = p.getLinkState(self.body, self.tip, computeForwardKinematics=True, physicsClientId=self.client)
         return np.array(s[4]), s[5]
 
-    def ik(self, position, yaw: float, check: bool = True, near: np.ndarray | None = None,
-           exact_yaw: bool = False) -> np.ndarray | None:
+    def ik(self, position, yaw: float, check: bool = True, near: np.ndarray | None = None) -> np.ndarray | None:
         """Joint angles placing the tip at ``position`` (world, m) pointing down with ``yaw``.
         None when ``check`` and the pose is unreachable (IK residual above ``ik_tolerance``);
         the 1 mm descent steps skip the check, their start pose was checked already.
         The wrist joints come wrapped to [-pi, pi) (the benchmark's rule), or, given ``near``
         (joint angles), within pi of those, so that a move from ``near`` turns the wrists the
-        short way (the tool's world yaw then does not sweep a full turn on the way).
-        exact_yaw: orient the tip with ``down_quat`` instead of the legacy ``tool_quat``."""
+        short way (the tool's world yaw then does not sweep a full turn on the way)."""
         q = p.calculateInverseKinematics(
             self.body, self.tip, targetPosition=list(map(float, position)),
-            targetOrientation=down_quat(yaw) if exact_yaw else tool_quat(yaw),
+            targetOrientation=tool_quat(yaw),
             lowerLimits=_IK_LOWER, upperLimits=_IK_UPPER, jointRanges=_IK_RANGE,
             restPoses=HOME_JOINTS.tolist(), maxNumIterations=100, residualThreshold=1e-5,
             physicsClientId=self.client)
@@ -262,11 +240,11 @@ class UR5Suction:
         """Suction on: attach the touched body if it is movable (rigid). Returns True when
         something is now held.
 
-        grip "rigid" (the benchmark): a fixed constraint, and the tip keeps colliding with the
-        body. "pivot": a point-to-point constraint at the body's centre, so it may swivel under
-        the tip, and no tip contact with it until release. A rope bead needs the pivot: pulled by
-        its neighbours, a rigidly held 0.1 kg bead fights the tip contact against the constraint
-        with tens of newtons and twists the wrist off its target.
+        grip "rigid" (the benchmark): a fixed constraint. "pivot": a point-to-point constraint at
+        the body's centre, so it may swivel under the tip; a rope bead needs it: pulled by its
+        neighbours, a rigidly held 0.1 kg bead twists the wrist off its target. With either grip
+        the tip stops colliding with the held body until release: the constraint froze the tip a
+        little inside it (contact is detected a step late), and contact and constraint would fight.
         """
         if grip not in ("rigid", "pivot"):
             raise ValueError(f"unknown grip {grip!r}; valid: rigid, pivot")
@@ -276,9 +254,6 @@ class UR5Suction:
         if not touching:
             return False
         body = touching[-1]
-        if grip == "pivot":
-            p.setCollisionFilterPair(self.body, body, self.tip, -1, 0, physicsClientId=self.client)
-            self._no_collision = body
         p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.client)
         tip_com = p.getLinkState(self.body, self.tip, physicsClientId=self.client)[:2]  # COM frame
         obj_com = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
@@ -288,12 +263,12 @@ class UR5Suction:
         self._constraint = p.createConstraint(
             self.body, self.tip, body, -1, joint, (0, 0, 0), rel_pos, (0, 0, 0),
             parentFrameOrientation=rel_quat, physicsClientId=self.client)
+        p.setCollisionFilterPair(self.body, body, self.tip, -1, 0, physicsClientId=self.client)
         self.held = body
         return True
 
     def release(self) -> None:
         if self._constraint is not None:
             p.removeConstraint(self._constraint, physicsClientId=self.client)
-        if self._no_collision is not None:
-            p.setCollisionFilterPair(self.body, self._no_collision, self.tip, -1, 1, physicsClientId=self.client)
-        self._constraint, self.held, self._no_collision = None, None, None
+            p.setCollisionFilterPair(self.body, self.held, self.tip, -1, 1, physicsClientId=self.client)
+        self._constraint, self.held = None, None

@@ -2,12 +2,20 @@
 from __future__ import annotations
 
 from .align_rope import AlignRope
+from .packing_boxes_pairs import PackingBoxesPairs
+from .pick_object_part_in_box import PickObjectPartInBox
 from .put_block_in_bowl import PutBlockInBowl
 from .separating_piles import SeparatingPiles
-from .task import Goal, Target, Task, Zone, box_points
+from .stack_block_pyramid_seq import StackBlockPyramidSeq
+from .task import Goal, Part, Target, Task, Zone, box_points
+from .towers_of_hanoi_seq import TowersOfHanoiSeq
 
 TASKS: dict[str, type[Task]] = {
     PutBlockInBowl.name: PutBlockInBowl,
+    StackBlockPyramidSeq.name: StackBlockPyramidSeq,
+    TowersOfHanoiSeq.name: TowersOfHanoiSeq,
+    PackingBoxesPairs.name: PackingBoxesPairs,
+    PickObjectPartInBox.name: PickObjectPartInBox,
     SeparatingPiles.name: SeparatingPiles,
     AlignRope.name: AlignRope,
 }
@@ -32,4 +40,4 @@ def make_task(full_name: str) -> Task:
     raise ValueError(f"unknown task {full_name!r}; valid tasks: {', '.join(task_names())}")
 
 
-__all__ = ["TASKS", "Goal", "Target", "Task", "Zone", "box_points", "make_task", "task_names"]
+__all__ = ["TASKS", "Goal", "Part", "Target", "Task", "Zone", "box_points", "make_task", "task_names"]
