@@ -52,17 +52,25 @@ class Action:
 class PickPlaceConfig:
     """approach: height above the pick/place point where the descents start (benchmark 0.32 m).
     lift: height of the lift after pick and the approach before place (benchmark 0.32; align-rope
-    uses 0.02). descend_step: metres per descent step (benchmark 1 mm). speed: rad per physics step."""
+    uses 0.02). descend_step: metres per descent step (benchmark 1 mm). speed: rad per physics step.
+    touch_height / touch_speed: within touch_height m above the given pick/place z the descents
+    move at touch_speed rad per step (about 1 mm per step instead of 3.4 mm): hitting a 2 cm
+    kitting shape at full speed tips it by up to 14 deg before suction grabs it, and a held shape
+    driven into the 5 mm kit plate is ejected on release."""
 
     approach: float = 0.32
     lift: float = 0.32
     descend_step: float = 0.001
     speed: float = 0.01
+    touch_height: float = 0.03
+    touch_speed: float = 0.003
 
 
-def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_every: int = 10) -> bool:
+def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, slow_below: float,
+             slow_speed: float, ik_every: int = 10) -> bool:
     """Lower the tip target from ``start`` in ``step`` increments until contact; False if FLOOR is
-    reached first or the motion budget runs out.
+    reached first or the motion budget runs out. Below z = ``slow_below`` the arm moves at
+    ``slow_speed``.
 
     IK is solved every ``ik_every`` increments (1 cm) and the joint targets in between are linearly
     interpolated: the same 1 mm straight descent as the benchmark up to micrometres, at a tenth
@@ -74,11 +82,12 @@ def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_e
     while z > FLOOR:
         z_next = z - step * ik_every
         q_next = robot.ik((start[0], start[1], z_next), yaw, check=False)
+        spd = speed if z_next > slow_below else slow_speed
         for k in range(1, ik_every + 1):
             if robot.detect_contact():
                 return True
             # A target below the surface is never reached: stop the move at the first contact.
-            if not robot.movej(q_prev + (q_next - q_prev) * k / ik_every, env.step_simulation, speed,
+            if not robot.movej(q_prev + (q_next - q_prev) * k / ik_every, env.step_simulation, spd,
                                stop=robot.detect_contact):
                 return False
         z, q_prev = z_next, q_next
@@ -99,7 +108,8 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
 
     if not robot.movej(q[0], env.step_simulation, config.speed):
         return "motion step budget exhausted on the approach to the pick"
-    if not _descend(env, waypoints[0], action.pick.yaw, config.speed, config.descend_step):
+    if not _descend(env, waypoints[0], action.pick.yaw, config.speed, config.descend_step,
+                    pick[2] + config.touch_height, config.touch_speed):
         robot.movej(q[0], env.step_simulation, config.speed)
         return "nothing touched during the pick descent"
     robot.activate(env.movable)
@@ -111,7 +121,8 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
         return None
     if not robot.movej(q[2], env.step_simulation, config.speed):
         return "motion step budget exhausted on the way to the place"
-    _descend(env, waypoints[2], action.place.yaw, config.speed, config.descend_step)
+    _descend(env, waypoints[2], action.place.yaw, config.speed, config.descend_step,
+             place[2] + config.touch_height, config.touch_speed)
     robot.release()
     robot.movej(q[3], env.step_simulation, config.speed)
     return None
