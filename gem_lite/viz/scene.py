@@ -28,7 +28,10 @@ Geometry mapping (pybullet dims -> meshcat):
     plane     dims not reported; pybullet does not draw plane visuals itself. Shown as a thin
               PLANE_SIZE_M square slab whose top face is the local z = 0 plane (normal +Z assumed:
               ``getVisualShapeData`` does not report the plane normal).
-Heightfields and meshes without a readable file are skipped with a warning.
+    in-memory mesh (created from vertices; pybullet reports no file name and cannot give its
+              vertices back): drawn from OBJ text its creator stored in pybullet user data under
+              ``MESH_OBJ_KEY`` on that visual shape (``gem_lite.sim.shapes`` does so).
+Heightfields and meshes without a readable file or stored OBJ text are skipped with a warning.
 """
 from __future__ import annotations
 
@@ -48,6 +51,7 @@ from ..perception.cameras import quat_to_matrix
 
 PLANE_SIZE_M = 4.0  # side of the slab drawn for a GEOM_PLANE visual, metres
 PLANE_THICKNESS_M = 0.002
+MESH_OBJ_KEY = "gem_lite.mesh_obj"  # user-data key of an in-memory mesh's OBJ text (see above)
 _UUID_NS = uuid.UUID("6f1d2a7e-4c3b-4e55-9a57-0c4b1f0e9d21")  # deterministic meshcat uuids
 _ROT_Y_TO_Z = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # +90 deg about X
 
@@ -95,6 +99,7 @@ class ShapeRecord:
     rgba: tuple[float, float, float, float]
     X_L_S: np.ndarray = field(repr=False, compare=False)
     mesh_file: str | None = None
+    mesh_obj: str | None = field(default=None, repr=False, compare=False)  # OBJ text of an in-memory mesh
 
 
 _GEOM_NAMES = {pb.GEOM_BOX: "box", pb.GEOM_SPHERE: "sphere", pb.GEOM_CYLINDER: "cylinder",
@@ -139,23 +144,33 @@ def body_records(body: int, client_id: int,
     links: dict[int, LinkNode] = {}
     records: list[ShapeRecord] = []
     counts: dict[int, int] = {}
-    for row, vis in enumerate(pb.getVisualShapeData(body, physicsClientId=client_id)):
+    rows = pb.getVisualShapeData(body, physicsClientId=client_id)
+    for row, vis in enumerate(rows):
         link, geom, dims, fname, pos, orn, rgba = vis[1], vis[2], vis[3], vis[4], vis[5], vis[6], vis[7]
         source = _GEOM_NAMES.get(geom)
-        mesh_file = os.fsdecode(fname) if source == "mesh" else None
-        if source is None or (mesh_file is not None and _mesh_format(mesh_file) is None):
+        k = counts.get(link, 0)
+        index_in_link = sum(v[1] == link for v in rows[:row])  # pybullet's visualShapeIndex
+        mesh_file = os.fsdecode(fname) if source == "mesh" and fname else None
+        mesh_obj = _stored_obj(body, link, index_in_link, client_id) if source == "mesh" and not fname else None
+        if source is None or (mesh_file is not None and _mesh_format(mesh_file) is None) or \
+                (source == "mesh" and mesh_file is None and mesh_obj is None):
             warnings.warn(f"gem_lite.viz: body {body} link {link}: visual geometry {geom} "
                           f"({fname!r}) cannot be drawn in meshcat; skipped", stacklevel=2)
             continue
-        k = counts.get(link, 0)
         counts[link] = k + 1
         node = links.setdefault(link, LinkNode(body_path + (link_names[link],), body, link))
         X_L_V = pose_to_matrix(pos, orn)
         for suffix, kind, size, X_L_S in _shape_parts(source, dims, X_L_V):
             path = node.path + tuple(f"visual{k}{suffix}".split("/"))
             records.append(ShapeRecord(path, body, link, row, source, kind, tuple(map(float, size)),
-                                       tuple(map(float, rgba)), X_L_S, mesh_file))
+                                       tuple(map(float, rgba)), X_L_S, mesh_file, mesh_obj))
     return list(links.values()), records
+
+
+def _stored_obj(body: int, link: int, visual: int, client_id: int) -> str | None:
+    """OBJ text stored under ``MESH_OBJ_KEY`` on one visual shape, or None."""
+    uid = pb.getUserDataId(body, MESH_OBJ_KEY, link, visual, physicsClientId=client_id)
+    return None if uid < 0 else pb.getUserData(uid, physicsClientId=client_id).decode()
 
 
 @dataclass
@@ -321,6 +336,8 @@ def _geometry(record: ShapeRecord) -> mg.Geometry:
         return mg.Sphere(record.size[0])
     if record.kind == "cylinder":
         return mg.Cylinder(record.size[0], record.size[1])
+    if record.mesh_file is None:
+        return mg.MeshGeometry(record.mesh_obj, "obj")
     st = os.stat(record.mesh_file)
     return mg.MeshGeometry(_mesh_contents(record.mesh_file, st.st_mtime_ns, st.st_size),
                            _mesh_format(record.mesh_file))

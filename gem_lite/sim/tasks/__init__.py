@@ -1,11 +1,15 @@
 """The task registry: CLI name -> task class. A new task is one small module plus one line here."""
 from __future__ import annotations
 
+from .assembling_kits_seq import AssemblingKitsSeq
+from .packing_shapes import PackingShapes
 from .put_block_in_bowl import PutBlockInBowl
 from .task import Goal, Target, Task, Zone, box_points
 
 TASKS: dict[str, type[Task]] = {
     PutBlockInBowl.name: PutBlockInBowl,
+    AssemblingKitsSeq.name: AssemblingKitsSeq,
+    PackingShapes.name: PackingShapes,
 }
 
 

@@ -1,0 +1,87 @@
+"""packing-shapes: "pack the {obj} in the brown box" (CLIPort benchmark).
+
+Five distinct shapes (ids 0-13 on train seeds, 14-19 on val/test seeds), coloured with the first
+five of the split's shuffled colours (the training palette when training, the evaluation palette
+otherwise), and a fixed brown open box whose footprint is U[0.1, 0.15] m per side. Only object 0
+is the goal; one step (max_steps = 1).
+
+Zone metric, and the benchmark's quirk: its zone points come from a 2 cm grid over the *visual
+dims*, which for a mesh are the mesh scale (0.003, 0.003, 0.001), so each shape has a single point
+1.5 mm off its origin, and success means "the shape's centre is inside the box footprint". We
+keep that rule, on purpose and everywhere: one point at the object origin (``ZONE_POINTS``), so
+that scores compare with the published numbers. A shape half over a wall still scores 1.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+
+from ...perception.geometry import yaw_to_quat
+from ..colors import BROWNS, split_colors
+from ..colors import rgba as color_rgba
+from ..shapes import SHAPE_HEIGHT, SHAPE_NAMES, add_shape, circumradius, split_shapes
+from .task import Goal, Target, Task, Zone
+
+ZONE_POINTS = np.zeros((1, 3))
+"""Each shape's zone sample points in its own frame: its origin only (the benchmark's effective rule)."""
+BOX_HEIGHT = 0.05  # m, container wall height
+WALL = 0.002  # m, floor and wall thickness
+FOOTING = 0.05  # m of floor collision below the table (see ``add_container``)
+SHAPE_FOOTPRINT = 0.08  # m, the benchmark's spawn footprint of a shape
+N_OBJECTS = 5
+
+
+def add_container(client: int, size, rgba, position, yaw: float = 0.0) -> int:
+    """A fixed open box (the benchmark's container template): a 2 mm floor on the table and four
+    2 mm walls centred on the edges of the (zx, zy) footprint, ``BOX_HEIGHT`` tall, friction 0.3.
+    ``position`` is the centre of the floor's underside (z = 0 on the table).
+
+    The floor's collision reaches ``FOOTING`` below the table (the visual is 2 mm): a shape lowered
+    at the primitive's 3.6 mm per physics step can sink deeper than a 2 mm floor, which would
+    then eject it downwards; a deep footing pushes it back up, as the ground does."""
+    zx, zy = size
+    h, t = BOX_HEIGHT, WALL
+    walls = [[t / 2, zy / 2, h / 2]] * 2 + [[zx / 2, t / 2, h / 2]] * 2
+    wall_pos = [[zx / 2, 0, h / 2], [-zx / 2, 0, h / 2], [0, zy / 2, h / 2], [0, -zy / 2, h / 2]]
+    kinds = [p.GEOM_BOX] * 5
+    col = p.createCollisionShapeArray(kinds, halfExtents=[[zx / 2, zy / 2, (t + FOOTING) / 2]] + walls,
+                                      collisionFramePositions=[[0, 0, (t - FOOTING) / 2]] + wall_pos,
+                                      physicsClientId=client)
+    vis = p.createVisualShapeArray(kinds, halfExtents=[[zx / 2, zy / 2, t / 2]] + walls,
+                                   visualFramePositions=[[0, 0, t / 2]] + wall_pos, physicsClientId=client)
+    body = p.createMultiBody(0, col, vis, list(map(float, position)), yaw_to_quat(yaw), physicsClientId=client)
+    p.changeVisualShape(body, -1, rgbaColor=list(rgba), physicsClientId=client)
+    p.changeDynamics(body, -1, lateralFriction=0.3, physicsClientId=client)
+    return body
+
+
+class PackingShapes(Task):
+    """Put the named shape, one of five, into a brown box."""
+
+    name = "packing-shapes"
+    completion = "done packing shapes."
+    template = "pack the {obj} in the brown box"
+
+    def build(self, env, rng: np.random.Generator, split: str) -> None:
+        shape_ids = rng.choice(split_shapes(split), size=N_OBJECTS, replace=False)
+        colors = rng.permutation(split_colors("unseen-colors", split))[:N_OBJECTS]
+
+        size = tuple(float(s) for s in rng.uniform(0.1, 0.15, 2))
+        radius = float(np.hypot(*size)) / 2
+        xy, yaw = env.random_pose(radius * np.sqrt(2), rng)
+        box = add_container(env.client, size, (*BROWNS["brown"], 1.0), (*xy, 0.0), yaw)
+        env.register(box, radius, movable=False)
+
+        objects = []
+        for sid, color in zip(shape_ids, colors):
+            obj_xy, obj_yaw = env.random_pose(SHAPE_FOOTPRINT, rng)
+            objects.append(add_shape(env.client, int(sid), color_rgba(color), (*obj_xy, SHAPE_HEIGHT / 2), obj_yaw))
+            env.register(objects[-1], circumradius(int(sid)), movable=True)
+
+        zone = Zone(Target((*xy, 0.0), yaw), size)
+        self.max_steps = 1
+        self.goals = [Goal(
+            objects=(objects[0],), symmetries=(0.0,), targets=(zone.pose,), matches=np.ones((1, 1), bool),
+            instruction=self.template.format(obj=SHAPE_NAMES[shape_ids[0]]), target_bodies=(box,),
+            rotations=True, metric="zone", zone=zone, points=(ZONE_POINTS,))]
+        self.shape_ids = tuple(int(s) for s in shape_ids)
