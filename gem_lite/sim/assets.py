@@ -122,20 +122,29 @@ def local_to_world(position, yaw: float, offset) -> list[float]:
     return [float(position[0] + c * dx - s * dy), float(position[1] + s * dx + c * dy), float(position[2] + dz)]
 
 
-def _compound(client: int, shapes: list, rgba, position, yaw: float, mass: float, friction: float = 1.0) -> int:
+def _shape_arrays(shapes: list) -> dict:
+    """pybullet's parallel shape-array arguments for ``shapes`` (see ``_compound``)."""
+    return {"shapeTypes": [p.GEOM_BOX if kind == "box" else p.GEOM_CYLINDER for kind, *_ in shapes],
+            "halfExtents": [list(dims) if kind == "box" else [0, 0, 0] for kind, dims, *_ in shapes],
+            "radii": [0.0 if kind == "box" else dims[0] for kind, dims, *_ in shapes],
+            "lengths": [0.0 if kind == "box" else dims[1] for kind, dims, *_ in shapes]}
+
+
+def _compound(client: int, shapes: list, rgba, position, yaw: float, mass: float, friction: float = 1.0,
+              collision: list | None = None) -> int:
     """One body from primitive ``shapes``: ("box", half extents (3,), offset (3,), local yaw) or
-    ("cylinder", (radius, length), offset, local yaw), offsets in the body frame; visual = collision."""
-    kinds = [p.GEOM_BOX if kind == "box" else p.GEOM_CYLINDER for kind, *_ in shapes]
-    half = [list(dims) if kind == "box" else [0, 0, 0] for kind, dims, *_ in shapes]
-    radii = [0.0 if kind == "box" else dims[0] for kind, dims, *_ in shapes]
-    lengths = [0.0 if kind == "box" else dims[1] for kind, dims, *_ in shapes]
-    pos = [list(map(float, offset)) for *_, offset, _ in shapes]
-    quat = [yaw_to_quat(a) for *_, a in shapes]
-    col = p.createCollisionShapeArray(kinds, radii=radii, halfExtents=half, lengths=lengths,
-                                      collisionFramePositions=pos, collisionFrameOrientations=quat,
-                                      physicsClientId=client)
-    vis = p.createVisualShapeArray(kinds, radii=radii, halfExtents=half, lengths=lengths,
-                                   visualFramePositions=pos, visualFrameOrientations=quat, physicsClientId=client)
+    ("cylinder", (radius, length), offset, local yaw), offsets in the body frame. ``collision``:
+    other shapes to collide with (default: the visual ones)."""
+    def frames(shapes):
+        return [list(map(float, offset)) for *_, offset, _ in shapes], [yaw_to_quat(a) for *_, a in shapes]
+
+    collision = shapes if collision is None else collision
+    col_pos, col_quat = frames(collision)
+    vis_pos, vis_quat = frames(shapes)
+    col = p.createCollisionShapeArray(**_shape_arrays(collision), collisionFramePositions=col_pos,
+                                      collisionFrameOrientations=col_quat, physicsClientId=client)
+    vis = p.createVisualShapeArray(**_shape_arrays(shapes), visualFramePositions=vis_pos,
+                                   visualFrameOrientations=vis_quat, physicsClientId=client)
     body = _body(client, col, vis, mass, position, yaw, friction)
     p.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=client)
     return body
@@ -191,20 +200,26 @@ def add_ring(client: int, outer_radius: float, rgba, position, yaw: float = 0.0,
 
 
 CONTAINER_WALL = 0.002  # m, floor and wall thickness of the brown box
+CONTAINER_FOOTING = 0.05  # m of floor collision below the table
 
 
 def add_container(client: int, size, rgba, position, yaw: float = 0.0) -> int:
     """An open box (the benchmark's container): a 2 mm floor and four 2 mm walls, outer size
     ``size`` (zx, zy, zh) m, fixed, friction 0.3. ``position``: its centre (z = zh / 2 on the
-    table, so its floor is at z = 0)."""
+    table, so its floor is at z = 0).
+
+    The floor's collision reaches ``CONTAINER_FOOTING`` below the table (the visual is 2 mm): an
+    object pressed down faster than a 2 mm floor can resolve would be ejected downwards through
+    it; a deep footing pushes it back up, as the ground does."""
     zx, zy, zh = size
     t = CONTAINER_WALL
-    shapes = [("box", (zx / 2, zy / 2, t / 2), (0, 0, -zh / 2 + t / 2), 0.0),
-              ("box", (t / 2, zy / 2, zh / 2), (zx / 2 - t / 2, 0, 0), 0.0),
-              ("box", (t / 2, zy / 2, zh / 2), (-zx / 2 + t / 2, 0, 0), 0.0),
-              ("box", (zx / 2, t / 2, zh / 2), (0, zy / 2 - t / 2, 0), 0.0),
-              ("box", (zx / 2, t / 2, zh / 2), (0, -zy / 2 + t / 2, 0), 0.0)]
-    return _compound(client, shapes, rgba, position, yaw, 0.0, friction=0.3)
+    walls = [("box", (t / 2, zy / 2, zh / 2), (zx / 2 - t / 2, 0, 0), 0.0),
+             ("box", (t / 2, zy / 2, zh / 2), (-zx / 2 + t / 2, 0, 0), 0.0),
+             ("box", (zx / 2, t / 2, zh / 2), (0, zy / 2 - t / 2, 0), 0.0),
+             ("box", (zx / 2, t / 2, zh / 2), (0, -zy / 2 + t / 2, 0), 0.0)]
+    floor = ("box", (zx / 2, zy / 2, t / 2), (0, 0, -zh / 2 + t / 2), 0.0)
+    footing = ("box", (zx / 2, zy / 2, (t + CONTAINER_FOOTING) / 2), (0, 0, -zh / 2 + (t - CONTAINER_FOOTING) / 2), 0.0)
+    return _compound(client, [floor] + walls, rgba, position, yaw, 0.0, friction=0.3, collision=[footing] + walls)
 
 
 MUG_RADIUS, MUG_HEIGHT, MUG_WALL = 0.03, 0.06, 0.005  # m, outer radius, height, wall thickness

@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 from .align_rope import AlignRope
+from .assembling_kits_seq import AssemblingKitsSeq
 from .packing_boxes_pairs import PackingBoxesPairs
+from .packing_shapes import PackingShapes
 from .pick_object_part_in_box import PickObjectPartInBox
 from .put_block_in_bowl import PutBlockInBowl
 from .separating_piles import SeparatingPiles
@@ -15,9 +17,11 @@ TASKS: dict[str, type[Task]] = {
     StackBlockPyramidSeq.name: StackBlockPyramidSeq,
     TowersOfHanoiSeq.name: TowersOfHanoiSeq,
     PackingBoxesPairs.name: PackingBoxesPairs,
-    PickObjectPartInBox.name: PickObjectPartInBox,
+    AssemblingKitsSeq.name: AssemblingKitsSeq,
+    PackingShapes.name: PackingShapes,
     SeparatingPiles.name: SeparatingPiles,
     AlignRope.name: AlignRope,
+    PickObjectPartInBox.name: PickObjectPartInBox,
 }
 
 
