@@ -1,14 +1,15 @@
 """Relevancy benchmark (paper Sec. III-A): caption accuracy, argmax-on-target rates, time per observation.
 
-    python benchmarks/bench_relevancy.py [--scenes 30] [--demos 20] [--split test]
+    python benchmarks/bench_relevancy.py [--scenes 30] [--demos 20] [--split test] [--tasks T ...]
                                          [--compare "no smoothing,views p=24 s=16"] [--no-vit]
 
 Prints, with the bundled tiny-sim checkpoint:
 1. held-out caption accuracy (``pretrain.evaluate``, the backends engineer's evaluation);
-2. for put-block-in-bowl seen and unseen colours (the first N test seeds), the fraction of scenes whose
-   map argmax lies on an object the phrase names (pick: the goal blocks, place: the goal bowls;
+2. for every task (--tasks; default one variant of each registered task, plus put-block-in-bowl
+   with unseen colours), on the first N test seeds, the fraction of scenes whose map argmax lies
+   on a body the phrase names (pick: the first goal's objects, place: its target bodies;
    ``tool.argmax_on_target``) for single-view textual, multi-view textual, single-view fused
-   and multi-view fused (textual + visual, crop database from oracle demos on train seeds);
+   and multi-view fused (textual + visual, crop database from that task's oracle demos on train seeds);
 3. the time of ``RelevancyExtractor.maps`` on a fresh observation (three views + top-down, two
    phrases, cache empty), median over scenes, and once with random-init ViT-B-32 (real-CLIP CPU cost);
 4. with --compare: the same rates and times for other settings (``VARIANTS_OF_DEFAULT``: patch
@@ -30,10 +31,12 @@ from gem_lite.relevancy.backends import TINY_SIM_CHECKPOINT, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
 from gem_lite.relevancy.tool import argmax_on_target, oracle_database
+from gem_lite.sim import TASKS
 from gem_lite.sim.env import Environment
 from gem_lite.sim.seeds import split_seeds
 
-VARIANTS = {"seen": "put-block-in-bowl-seen-colors", "unseen": "put-block-in-bowl-unseen-colors"}
+DEFAULT_TASKS = ["put-block-in-bowl-unseen-colors"] + [
+    name + ("-seen-colors" if cls.variants else "") for name, cls in TASKS.items()]
 MAPS = ("single textual", "multi textual", "single fused", "multi fused")
 
 
@@ -62,14 +65,14 @@ def variants_of_default(base: RelevancyConfig) -> dict[str, RelevancyConfig]:
     }
 
 
-def render_scenes(env, n: int, split: str) -> dict[str, list]:
-    """{variant: [(obs, info, goals), ...]} for the first n seeds of ``split`` (test: 10001, 10003, ...)."""
+def render_scenes(env, tasks: list[str], n: int, split: str) -> dict[str, list]:
+    """{task: [(obs, info, goals), ...]} for the first n seeds of ``split`` (test: 10001, 10003, ...)."""
     out = {}
-    for key, task in VARIANTS.items():
-        out[key] = []
+    for task in tasks:
+        out[task] = []
         for seed in split_seeds(split, n):
             obs, info = env.reset(task, seed, split)
-            out[key].append((obs, info, parse_instruction(info["instruction"])))
+            out[task].append((obs, info, parse_instruction(info["instruction"])))
     return out
 
 
@@ -94,10 +97,10 @@ def score_scene(ex: RelevancyExtractor, obs, info, goals) -> tuple[dict[str, tup
     return hits, seconds
 
 
-def evaluate_config(backend, cfg: RelevancyConfig, scenes: dict, db) -> dict:
+def evaluate_config(backend, cfg: RelevancyConfig, scenes: dict, databases: dict) -> dict:
     out = {}
     for key, items in scenes.items():
-        ex = RelevancyExtractor(backend, cfg, db)
+        ex = RelevancyExtractor(backend, cfg, databases[key])
         per_map = {name: [] for name in MAPS}
         times = []
         for obs, info, goals in items:
@@ -111,16 +114,18 @@ def evaluate_config(backend, cfg: RelevancyConfig, scenes: dict, db) -> dict:
 
 
 def print_rates(title: str, res: dict) -> None:
-    print(f"\n{title}")
-    print(f"  {'map':16s} " + "  ".join(f"{k + ' pick':>11s} {k + ' place':>12s}" for k in res))
-    for name in MAPS:
-        print(f"  {name:16s} " + "  ".join(f"{res[k][name][0]:11.0%} {res[k][name][1]:12.0%}" for k in res))
-    print("  time / observation (median): " + ", ".join(f"{k} {res[k]['time']:.2f} s" for k in res))
+    """Markdown table: one row per task, (pick, place) argmax-on-target rate per map kind."""
+    print(f"\n{title}\n")
+    print("| task | " + " | ".join(f"{name} pick / place" for name in MAPS) + " | s / obs |")
+    print("|---|" + "---|" * (len(MAPS) + 1))
+    for task, r in res.items():
+        cells = " | ".join(f"{r[name][0]:.0%} / {r[name][1]:.0%}" for name in MAPS)
+        print(f"| {task} | {cells} | {r['time']:.2f} |")
 
 
 def time_vit(scenes: dict) -> None:
     backend = load_backend("ViT-B-32/openai", pretrained=False)
-    obs, info, goals = scenes["seen"][0]
+    obs, info, goals = next(iter(scenes.values()))[0]
     ex = RelevancyExtractor(backend, RelevancyConfig(), None)
     t0 = time.perf_counter()
     ex.maps(obs, goals.pick, goals.place)
@@ -138,6 +143,7 @@ def main() -> None:
     ap.add_argument("--demos", type=int, default=20, help="oracle demos for the crop database (default 20)")
     ap.add_argument("--caption-scenes", type=int, default=10, help="held-out scenes for caption accuracy")
     ap.add_argument("--split", default="test", choices=("val", "test"), help="scene seeds (default test)")
+    ap.add_argument("--tasks", nargs="+", default=DEFAULT_TASKS, help="task variants (default: one of each task)")
     ap.add_argument("--compare", default="", help="comma-separated variants of the default config, or 'all'")
     ap.add_argument("--no-vit", action="store_true", help="skip the random-init ViT-B-32 timing (~1-2 min)")
     args = ap.parse_args()
@@ -146,7 +152,7 @@ def main() -> None:
     if not TINY_SIM_CHECKPOINT.exists():
         raise SystemExit(f"no tiny-sim checkpoint at {TINY_SIM_CHECKPOINT}; run `gem-lite clip-pretrain` first")
     backend = load_backend("tiny-sim")
-    print(f"bench_relevancy: {args.scenes} {args.split} scenes per variant, {args.demos} demos; {load_avg()}")
+    print(f"bench_relevancy: {args.scenes} {args.split} scenes per task, {args.demos} demos each; {load_avg()}")
 
     acc = caption_accuracy(backend, args.caption_scenes)
     print(f"caption accuracy ({acc['n']} held-out crops): all {acc['all']:.1%}, seen colours "
@@ -155,18 +161,21 @@ def main() -> None:
 
     with Environment() as env:
         t0 = time.perf_counter()
-        db = oracle_database(env, backend, VARIANTS["seen"], args.demos, steps_per_demo=1)
-        print(f"crop database: {len(db)} events from {args.demos} demos ({time.perf_counter() - t0:.0f} s)")
-        scenes = render_scenes(env, args.scenes, args.split)
+        # The unseen-colours variant trains on the seen colours: its database comes from those demos.
+        databases = {task: oracle_database(env, backend, task.replace("unseen-colors", "seen-colors"), args.demos,
+                                           steps_per_demo=1) for task in args.tasks}
+        print(f"crop databases: {sum(map(len, databases.values()))} events from {args.demos} demos per task "
+              f"({time.perf_counter() - t0:.0f} s)")
+        scenes = render_scenes(env, args.tasks, args.scenes, args.split)
 
     base = RelevancyConfig()
-    print_rates(f"default {base}; {load_avg()}", evaluate_config(backend, base, scenes, db))
+    print_rates(f"default {base}; {load_avg()}", evaluate_config(backend, base, scenes, databases))
     variants = variants_of_default(base)
     names = list(variants) if args.compare == "all" else [n for n in args.compare.split(",") if n]
     for name in names:
         if name not in variants:
             raise SystemExit(f"unknown --compare variant {name!r}; known: {', '.join(variants)}")
-        print_rates(f"{name}; {load_avg()}", evaluate_config(backend, variants[name], scenes, db))
+        print_rates(f"{name}; {load_avg()}", evaluate_config(backend, variants[name], scenes, databases))
     if not args.no_vit:
         time_vit(scenes)
 

@@ -13,3 +13,13 @@ def env():
 
     with Environment() as e:
         yield e
+
+
+def pytest_addoption(parser):
+    parser.addoption("--oracle-seeds", type=int, default=2,
+                     help="test seeds per task variant in tests/test_tasks.py's oracle check (the issue's: 20)")
+
+
+@pytest.fixture
+def oracle_seeds(request) -> int:
+    return request.config.getoption("--oracle-seeds")

@@ -2,26 +2,15 @@
 import numpy as np
 import pybullet as p
 import pytest
+from helpers import color_name
 
-from gem_lite.sim import Action, Environment, Pose, evaluate, make_task, task_names
-from gem_lite.sim.colors import COLORS, EVAL_COLORS, TRAIN_COLORS
+from gem_lite.sim import Action, Environment, Pose, make_task, task_names
+from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS
 from gem_lite.sim.env import SceneError
 from gem_lite.sim.oracle import oracle_action
 from gem_lite.sim.rollout import Oracle, run_episode
 
 VARIANTS = ["put-block-in-bowl-seen-colors", "put-block-in-bowl-unseen-colors"]
-
-
-def color_name(env, body):
-    rgb = np.array(p.getVisualShapeData(body, physicsClientId=env.client)[0][7][:3]) * 255
-    return min(COLORS, key=lambda c: np.abs(np.array(COLORS[c]) - rgb).sum())
-
-
-@pytest.mark.parametrize("task", VARIANTS)
-def test_oracle_scores_at_least_99_on_20_test_seeds(env, task):
-    result = evaluate(None, task, "test", 20, env=env, progress=False)
-    assert result.seeds[0] == 10001 and result.seeds[-1] == 10039
-    assert result.score >= 99, result.records
 
 
 def test_same_seed_same_scene_demo_and_observation(env):

@@ -1,33 +1,24 @@
 """separating-piles (push primitive, spatula, pile oracle) and align-rope (bead chain, 2 cm lift).
 
-The oracle tests are the slow ones (each episode is a few hundred thousand physics steps with 50
-blocks or a 20-bead rope awake); everything else uses one reset or one action.
+Their oracle scores, determinism and replays are checked with every task's in ``test_tasks.py``;
+everything here uses one reset or one action.
 """
-import collections
-import re
-
 import numpy as np
 import pybullet as p
 import pytest
+from helpers import color_name
 
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.sim import Action, Pose, evaluate
-from gem_lite.sim.colors import COLORS, EVAL_COLORS, TRAIN_COLORS
+from gem_lite.sim import Action, Pose
+from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS
 from gem_lite.sim.oracle import oracle_action
 from gem_lite.sim.primitives import PushConfig, push_path
 from gem_lite.sim.rope import N_BEADS, SPACING, bead_gaps
 from gem_lite.sim.tasks.align_rope import CORNERS, L, bead_targets
 from gem_lite.sim.tasks.separating_piles import MIN_ZONE_DISTANCE, N_BLOCKS, in_zone, outline_bars
-from gem_lite.viz.recorder import decode_commands
-from gem_lite.viz.replay import replay_html
 
 PILES = ["separating-piles-seen-colors", "separating-piles-unseen-colors"]
 ROPE = "align-rope"
-
-
-def color_name(env, body):
-    rgb = np.array(p.getVisualShapeData(body, physicsClientId=env.client)[0][7][:3]) * 255
-    return min(COLORS, key=lambda c: np.abs(np.array(COLORS[c]) - rgb).sum())
 
 
 def positions(env, bodies) -> np.ndarray:
@@ -39,23 +30,7 @@ def teleport(env, body, xy, z):
 
 
 # ----------------------------------------------------------------------------- oracle
-@pytest.mark.parametrize("task", PILES + [ROPE])
-def test_oracle_scores_at_least_90_on_20_test_seeds(env, task):
-    result = evaluate(None, task, "test", 20, env=env, progress=False)
-    assert result.seeds[0] == 10001 and result.seeds[-1] == 10039
-    assert result.score >= 90, [(r["seed"], round(r["total_reward"], 2)) for r in result.records]
-
-
 # ----------------------------------------------------------------------------- scenes
-@pytest.mark.parametrize("task", [PILES[1], ROPE])
-def test_same_seed_same_scene_and_instruction(env, task):
-    _, a = env.reset(task, 10007, "test")
-    _, b = env.reset(task, 10007, "test")
-    assert a["objects"] == b["objects"] and a["instruction"] == b["instruction"]
-    _, c = env.reset(task, 10009, "test")
-    assert c["objects"] != a["objects"]
-
-
 def test_pile_scene_follows_the_benchmark(env):
     for seed in range(10001, 10011, 2):
         _, info = env.reset(PILES[0], seed, "test")
@@ -208,25 +183,3 @@ def test_rope_stays_connected_after_a_pick_and_place(env):
 
 # ----------------------------------------------------------------------------- replay
 _GEOMETRY = {p.GEOM_BOX: "BoxGeometry", p.GEOM_SPHERE: "SphereGeometry", p.GEOM_CYLINDER: "CylinderGeometry"}
-
-
-@pytest.mark.parametrize("task", [PILES[0], ROPE])
-def test_replay_html_draws_every_visual_shape(env, task):
-    env.reset(task, 10001, "test")
-    action, beads = oracle_action(env), env.task.goals[0].objects
-    page, rewards = replay_html(task, 10001, "test", [action], env=env)
-    drawn = collections.Counter()
-    for cmd in (c for c in decode_commands(page) if c["type"] == "set_object"):
-        parts = cmd["path"].split("/")  # /meshcat/pybullet/<id>_<name>/<link>/visual<k>
-        link = -1 if parts[4] == "base" else int(re.match(r"link(\d+)_", parts[4]).group(1))
-        drawn[(int(parts[3].split("_")[0]), link, cmd["object"]["geometries"][0]["type"])] += 1
-    expected = collections.Counter()
-    for i in range(p.getNumBodies(physicsClientId=env.client)):
-        body = p.getBodyUniqueId(i, physicsClientId=env.client)
-        for row in p.getVisualShapeData(body, physicsClientId=env.client):
-            expected[(body, row[1], _GEOMETRY[row[2]])] += 1
-    assert drawn == expected and len(rewards) == 1
-    if task == ROPE:
-        assert sum(n for (b, _, g), n in drawn.items() if g == "SphereGeometry" and b in beads) == N_BEADS
-    else:
-        assert drawn[(env.robot.tool_body, -1, "BoxGeometry")] == 2  # the spatula's blade and holder

@@ -1,54 +1,29 @@
-"""The stacking, Hanoi, box-packing and mug-by-handle tasks: oracle success, determinism, colour
-splits, the handle rule, instruction parsing, replays, and the helpers they rest on."""
-import collections
-
+"""The stacking, Hanoi, box-packing and mug-by-handle tasks: colour splits, the handle rule,
+instruction parsing, and the helpers they rest on (oracle success, determinism and replays:
+``test_tasks.py``)."""
 import numpy as np
-import pybullet as p
 import pytest
+from helpers import color_name
 
 from gem_lite.perception.geometry import wrap_angle
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.sim import Action, EnvConfig, Environment, Pose, SceneError, evaluate, make_task, oracle_action
+from gem_lite.sim import Action, EnvConfig, Environment, Pose, SceneError, oracle_action
 from gem_lite.sim.assets import MUG_HEIGHT, MUG_RADIUS, MUG_WALL
-from gem_lite.sim.colors import COLORS, EVAL_COLORS, TRAIN_COLORS
-from gem_lite.sim.rollout import Oracle, run_episode
+from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS
 from gem_lite.sim.tasks.packing_boxes_pairs import MARGIN, MIN_DIM, kd_split
 from gem_lite.sim.tasks.pick_object_part_in_box import HANDLE
 from gem_lite.sim.tasks.stack_block_pyramid_seq import PLACES
 from gem_lite.sim.tasks.task import world_to_object
 from gem_lite.sim.tasks.towers_of_hanoi_seq import ROD_NAMES, SOLUTION, hanoi_moves
-from gem_lite.viz import decode_commands
-from gem_lite.viz.replay import replay_html
 
 TASKS_A = ["stack-block-pyramid-seq", "towers-of-hanoi-seq", "packing-boxes-pairs", "pick-object-part-in-box"]
 VARIANTS = [f"{t}-{v}" for t in TASKS_A for v in ("seen-colors", "unseen-colors")]
 MUG = "pick-object-part-in-box-seen-colors"
 
 
-def color_name(env, body):
-    rgb = np.array(p.getVisualShapeData(body, physicsClientId=env.client)[0][7][:3]) * 255
-    return min(COLORS, key=lambda c: np.abs(np.array(COLORS[c]) - rgb).sum())
-
-
 def goal_objects(env) -> list[int]:
     """Every body some goal of the episode moves (call right after reset: all goals are there)."""
     return sorted({b for g in env.task.goals for b in g.objects})
-
-
-@pytest.mark.parametrize("task", VARIANTS)
-def test_oracle_scores_at_least_99_on_20_test_seeds(env, task):
-    result = evaluate(None, task, "test", 20, env=env, progress=False)
-    assert result.score >= 99, [r for r in result.records if r["total_reward"] < 0.99]
-
-
-@pytest.mark.parametrize("task", [f"{t}-unseen-colors" for t in TASKS_A])
-def test_same_seed_same_scene_and_instructions(env, task):
-    def scene(seed):
-        _, info = env.reset(task, seed, "test")
-        return info["objects"], [g.instruction for g in env.task.goals]
-    a, b = scene(10003), scene(10003)
-    assert a == b
-    assert scene(10005)[0] != a[0]
 
 
 @pytest.mark.parametrize("task,split,palette", [(f"{t}-unseen-colors", "test", EVAL_COLORS) for t in TASKS_A]
@@ -111,26 +86,6 @@ def test_instructions_parse_into_the_pick_and_place_phrases(env, task):
     assert [(g.pick, g.place) for g in parsed] == expected_phrases(env, task)
     assert [parse_instruction(g.instruction).task for g in env.task.goals] == \
         [parsed[0].task] * len(parsed)  # the free parse finds the same template
-
-
-@pytest.mark.parametrize("task", [f"{t}-seen-colors" for t in TASKS_A])
-def test_replay_html_renders_every_visual_shape(env, task):
-    record = run_episode(env, Oracle(env), task, 10001, "test")
-    page, rewards = replay_html(task, 10001, "test", record.actions[:1], env=env)
-    assert rewards == record.rewards[:1]  # the replay re-runs the same episode
-    expected = collections.Counter()
-    for i in range(p.getNumBodies(physicsClientId=env.client)):
-        body = p.getBodyUniqueId(i, physicsClientId=env.client)
-        expected[body] += len(p.getVisualShapeData(body, physicsClientId=env.client))
-    embedded = collections.Counter(int(c["path"].split("/")[3].split("_")[0])
-                                   for c in decode_commands(page) if c["type"] == "set_object")
-    assert embedded == expected
-
-
-def test_unknown_variant_lists_the_valid_ones():
-    with pytest.raises(ValueError, match="valid variants: seen-colors, unseen-colors, full"):
-        make_task("towers-of-hanoi-seq-fancy-colors")
-    assert make_task("pick-object-part-in-box-full").variant == "full"
 
 
 def test_scene_that_cannot_be_placed_raises_with_the_seed():

@@ -1,18 +1,18 @@
-"""Kitting shapes, assembling-kits-seq and packing-shapes: oracle success, splits, symmetry, the
-spatial words, language, the meshcat mirror of in-memory meshes, and the tool-yaw fix they need."""
+"""Kitting shapes, assembling-kits-seq and packing-shapes: splits, symmetry, the spatial words,
+language, the meshes, and a placed shape keeping its commanded yaw (oracle success, determinism and
+replays: ``test_tasks.py``)."""
 import collections
 import re
-import warnings
 
 import numpy as np
 import pybullet as p
 import pytest
+from helpers import color_name
 
 from gem_lite.perception.geometry import quat_to_yaw, yaw_to_quat
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.sim import evaluate
 from gem_lite.sim import shapes
-from gem_lite.sim.colors import COLORS, EVAL_COLORS, TRAIN_COLORS
+from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS
 from gem_lite.sim.oracle import oracle_action
 from gem_lite.sim.robot import _R_DOWN, tool_quat
 from gem_lite.sim.tasks import Goal, Target
@@ -22,32 +22,11 @@ KITS = ["assembling-kits-seq-seen-colors", "assembling-kits-seq-unseen-colors", 
 TASKS = KITS + ["packing-shapes"]
 
 
-def color_name(env, body):
-    rgb = np.array(p.getVisualShapeData(body, physicsClientId=env.client)[0][7][:3]) * 255
-    return min(COLORS, key=lambda c: np.abs(np.array(COLORS[c]) - rgb).sum())
-
-
 def teleport(env, body, x, y, yaw, z=0.015):
     p.resetBasePositionAndOrientation(body, (x, y, z), yaw_to_quat(yaw), physicsClientId=env.client)
 
 
 # ----------------------------------------------------------------------------- oracle
-@pytest.mark.parametrize("task", TASKS)
-def test_oracle_scores_at_least_99_on_20_test_seeds(env, task):
-    result = evaluate(None, task, "test", 20, env=env, progress=False)
-    assert result.score >= 99, [(r["seed"], r["rewards"], r["failures"]) for r in result.records]
-
-
-def test_same_seed_same_scene_and_instructions(env):
-    def scene(task, seed):
-        _, info = env.reset(task, seed, "test")
-        return info["objects"], [g.instruction for g in env.task.goals], env.task.shape_ids
-    for task in (KITS[1], TASKS[-1]):
-        a, b = scene(task, 10011), scene(task, 10011)
-        assert a == b
-        assert scene(task, 10013)[0] != a[0]
-
-
 # ----------------------------------------------------------------------------- splits
 @pytest.mark.parametrize("task,split,ids,palette", [
     (KITS[1], "train", shapes.TRAIN_SHAPES, TRAIN_COLORS), (KITS[1], "test", shapes.TEST_SHAPES, EVAL_COLORS),
@@ -220,6 +199,7 @@ def test_tool_yaw_is_the_commanded_yaw():
     for yaw in np.linspace(-np.pi, np.pi, 37):
         R = np.array(p.getMatrixFromQuaternion(tool_quat(yaw))).reshape(3, 3) @ _R_DOWN.T
         assert abs(np.angle(np.exp(1j * (np.arctan2(R[1, 0], R[0, 0]) - yaw)))) < 1e-9, yaw
+        assert np.allclose(np.array(p.getMatrixFromQuaternion(tool_quat(yaw))).reshape(3, 3)[:, 2], (0, 0, -1))
 
 
 def test_placed_shape_lands_with_the_commanded_yaw(env):
@@ -234,34 +214,3 @@ def test_placed_shape_lands_with_the_commanded_yaw(env):
 
 
 # ----------------------------------------------------------------------------- replay HTML
-@pytest.mark.parametrize("task", [KITS[0], "packing-shapes"])
-def test_replay_html_draws_every_visual_shape(env, task):
-    from gem_lite.viz import decode_commands
-    from gem_lite.viz.replay import replay_html
-    from gem_lite.viz.scene import MESH_OBJ_KEY
-
-    assert MESH_OBJ_KEY == shapes.MESH_OBJ_KEY
-    env.reset(task, 10003, "test")
-    action = oracle_action(env)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("error", message=".*cannot be drawn")  # a skipped shape warns
-        page, rewards = replay_html(task, 10003, "test", [action], env=env)
-    expected = collections.Counter()
-    names = {p.GEOM_BOX: "BoxGeometry", p.GEOM_SPHERE: "SphereGeometry", p.GEOM_CYLINDER: "CylinderGeometry",
-             p.GEOM_MESH: "_meshfile"}
-    n_bodies = p.getNumBodies(physicsClientId=env.client)
-    for body in (p.getBodyUniqueId(i, physicsClientId=env.client) for i in range(n_bodies)):
-        for row in p.getVisualShapeData(body, physicsClientId=env.client):
-            expected[(body, row[1], names[row[2]])] += 1
-    got, meshes = collections.Counter(), {}
-    for cmd in (c for c in decode_commands(page) if c["type"] == "set_object"):
-        parts = cmd["path"].split("/")
-        link = -1 if parts[4] == "base" else int(re.match(r"link(\d+)_", parts[4]).group(1))
-        geom = cmd["object"]["geometries"][0]
-        got[(int(parts[3].split("_")[0]), link, geom["type"])] += 1
-        if geom["type"] == "_meshfile":
-            meshes[int(parts[3].split("_")[0])] = geom["data"]
-    assert got == expected
-    for body in env.movable:  # every shape drawn from its own outline mesh
-        assert meshes[body].count("\nv ") > 20 and "f " in meshes[body]
-    assert rewards == [pytest.approx(0.2 if task != "packing-shapes" else 1.0)]
