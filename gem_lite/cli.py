@@ -12,7 +12,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -143,6 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .models import ablation_names
     from .training.policies import POLICIES
+    from .training.trainer import TrainConfig
 
     p = sub.add_parser("train", help="train GEM or a baseline on stored demonstrations (resumes --out)")
     p.add_argument("--task", required=True, action="append", help="task to train on; repeat for one multi-task model")
@@ -151,9 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="checkpoint file; an existing one of the same run is resumed")
     p.add_argument("--model", default="gem", choices=POLICIES)
     p.add_argument("--ablation", default="none", choices=ablation_names(), help="a Table III switch (GEM only)")
-    p.add_argument("--steps", type=int, default=1000)
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--steps", type=int, default=TrainConfig.steps)
+    p.add_argument("--batch-size", type=int, default=TrainConfig.batch_size)
+    p.add_argument("--lr", type=float, default=TrainConfig.lr)
     p.add_argument("--seed", type=int, default=0, help="weights, batch order and augmentation")
     p.add_argument("--val-demos", type=int, default=4, help="validation demos per task (collected on val seeds)")
     p.add_argument("--backend", default="tiny-sim", help="relevancy CLIP backend")

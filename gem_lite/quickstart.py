@@ -27,11 +27,12 @@ TASK = "put-block-in-bowl"
 
 @dataclass(frozen=True)
 class QuickstartConfig:
-    """n_demos: training demonstrations. steps: optimiser steps (at 200, GEM already scored 100 on
-    10 seen and 10 unseen test seeds; 400 leaves a margin). n_eval: test episodes per variant."""
+    """n_demos: training demonstrations. steps: optimiser steps (the learning rate decays to 0 over
+    them; 600 keeps the whole job within 15 minutes on 2 cores, the benchmark trains 800).
+    n_eval: test episodes per variant."""
 
     n_demos: int = 10
-    steps: int = 400
+    steps: int = 600
     n_eval: int = 20
 
 

@@ -14,7 +14,7 @@ from gem_lite.sim.rollout import collect, evaluate
 from gem_lite.training.agent import Agent, load_agent, relevancy_config
 from gem_lite.training.data import examples_from_episodes, make_batch
 from gem_lite.training.policies import POLICIES, make_policy, yaw_bins
-from gem_lite.training.run import TrainSpec, train
+from gem_lite.training.run import TrainSpec, evaluate_checkpoint, train
 from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig
 
 TASK = "put-block-in-bowl-seen-colors"
@@ -156,3 +156,5 @@ def test_multi_task_training_pools_the_tasks_examples(data, tmp_path):
     agent = load_agent(tmp_path / "multi.ckpt")
     assert agent.tasks == (TASK, other)
     agent.check_task(other)
+    with pytest.raises(ValueError, match="trained on .*, not on 'packing-shapes'; train one for it"):
+        evaluate_checkpoint(tmp_path / "multi.ckpt", "packing-shapes", "test", 1)

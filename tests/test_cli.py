@@ -16,6 +16,7 @@ def test_tasks_lists_every_variant(capsys):
     assert main(["tasks"]) == 0
     out = capsys.readouterr().out
     assert "put-block-in-bowl-seen-colors" in out and "put-block-in-bowl-unseen-colors" in out
+    assert "packing-shapes" in out and "separating-piles-full" in out and "align-rope" in out
 
 
 def test_oracle_writes_per_episode_records(tmp_path, capsys):
@@ -26,6 +27,13 @@ def test_oracle_writes_per_episode_records(tmp_path, capsys):
     assert [e["seed"] for e in report["episodes"]] == [20001, 20003]
     assert report["score"] == pytest.approx(100 * sum(e["total_reward"] for e in report["episodes"]) / 2)
     assert "score" in capsys.readouterr().out
+
+
+def test_oracle_runs_a_multi_step_task(tmp_path):
+    path = tmp_path / "oracle.json"
+    assert main(["oracle", "--task", "stack-block-pyramid-seq-unseen-colors", "--episodes", "1", "--json", str(path)]) == 0
+    episode = json.loads(path.read_text())["episodes"][0]
+    assert len(episode["rewards"]) == 6 and episode["total_reward"] == pytest.approx(1.0)
 
 
 def test_bad_task_is_a_clean_error(capsys):
