@@ -71,11 +71,7 @@ class PickPlaceConfig:
     primitive ``speed``; align-rope 0.001); None = ``speed``. short_turn: turn the wrist the short
     way while carrying; False keeps the benchmark's wrapped wrist angles, with which a held object
     may spin a full extra turn on the way (harmless for a block, it winds up a rope).
-    grip: how the suction holds, "rigid" (the benchmark) or "pivot" (``UR5Suction.activate``).
-    touch_height / touch_speed: within touch_height m above the given pick/place z the descents
-    move at touch_speed rad per step (about 1 mm per step instead of 3.4 mm): hitting a 2 cm
-    kitting shape at full speed tips it by up to 14 deg before suction grabs it, and a held shape
-    driven into the 5 mm kit plate is ejected on release."""
+    grip: how the suction holds, "rigid" (the benchmark) or "pivot" (``UR5Suction.activate``)."""
 
     approach: float = 0.32
     lift: float = 0.32
@@ -84,15 +80,12 @@ class PickPlaceConfig:
     carry_speed: float | None = None
     short_turn: bool = False
     grip: str = "rigid"
-    touch_height: float = 0.03
-    touch_speed: float = 0.003
 
 
-def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, slow_below: float,
-             slow_speed: float, ik_every: int = 10, near: np.ndarray | None = None) -> bool:
+def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_every: int = 10,
+             near: np.ndarray | None = None) -> bool:
     """Lower the tip target from ``start`` in ``step`` increments until contact; False if FLOOR is
-    reached first or the motion budget runs out. Below z = ``slow_below`` the arm moves at
-    ``slow_speed``. ``near``: joint angles to keep the wrists next to (``UR5Suction.ik``).
+    reached first or the motion budget runs out. ``near``: joint angles to keep the wrists next to (``UR5Suction.ik``).
 
     IK is solved every ``ik_every`` increments (1 cm) and the joint targets in between are linearly
     interpolated: the same 1 mm straight descent as the benchmark up to micrometres, at a tenth
@@ -104,14 +97,13 @@ def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, slow
     while z > FLOOR:
         z_next = z - step * ik_every
         q_next = robot.ik((start[0], start[1], z_next), yaw, check=False, near=None if near is None else q_prev)
-        spd = speed if z_next > slow_below else slow_speed
         for k in range(1, ik_every + 1):
             if robot.detect_contact():
                 return True
             # A target below the surface is never reached: stop the move at the first contact.
             # A 1 mm step turns the joints by ~0.003 rad, under movej's 0.01 rad tolerance: without a
             # finer one the targets are skipped and the tip descends at 0.01 rad/step (~1.8 m/s).
-            if not robot.movej(q_prev + (q_next - q_prev) * k / ik_every, env.step_simulation, spd,
+            if not robot.movej(q_prev + (q_next - q_prev) * k / ik_every, env.step_simulation, speed,
                                stop=robot.detect_contact, tolerance=DESCEND_TOLERANCE):
                 return False
         z, q_prev = z_next, q_next
@@ -137,8 +129,7 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
 
     if not robot.movej(q[0], env.step_simulation, config.speed):
         return "motion step budget exhausted on the approach to the pick"
-    if not _descend(env, waypoints[0], action.pick.yaw, config.speed, config.descend_step,
-                    pick[2] + config.touch_height, config.touch_speed):
+    if not _descend(env, waypoints[0], action.pick.yaw, config.speed, config.descend_step):
         robot.movej(q[0], env.step_simulation, config.speed)
         return "nothing touched during the pick descent"
     robot.activate(env.movable, grip=config.grip)
@@ -151,7 +142,7 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
     if not robot.movej(q[2], env.step_simulation, carry):
         return "motion step budget exhausted on the way to the place"
     _descend(env, waypoints[2], action.place.yaw, carry, config.descend_step,
-             place[2] + config.touch_height, config.touch_speed, near=q[2] if config.short_turn else None)
+             near=q[2] if config.short_turn else None)
     robot.release()
     robot.movej(q[3], env.step_simulation, config.speed)
     return None
