@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..assets import add_box, add_container, local_to_world
-from ..colors import BROWNS, rgba, split_colors
-from .task import Goal, Target, Task, Zone, box_points, spawn_footprint
+from ..assets import add_box, local_to_world
+from ..colors import rgba, split_colors
+from .task import Goal, Target, Task, Zone, box_points, spawn_container, spawn_footprint
 
 MIN_DIM, MARGIN, HEIGHT = 0.05, 0.01, 0.05  # m: smallest leaf side, gap between leaves, box height
 ZONE_ZMAX = 0.0525  # m above the container's centre: the benchmark's cap against stacking
@@ -53,11 +53,8 @@ class PackingBoxesPairs(Task):
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         zone_size = (*rng.uniform(0.05, 0.3, size=2), HEIGHT)
-        side, radius = spawn_footprint(zone_size)
-        xy, zone_yaw = env.random_pose(side, rng)
-        zone_pos = (*xy, HEIGHT / 2)
-        container = add_container(env.client, zone_size, BROWNS["brown"] + (1.0,), zone_pos, zone_yaw)
-        env.register(container, radius, movable=False)
+        container, zone_pose = spawn_container(env, rng, zone_size)
+        zone_pos, zone_yaw = zone_pose.position, zone_pose.yaw
 
         leaves = kd_split(np.array([MARGIN, MARGIN, 0.0]), np.array([zone_size[0] - MARGIN, zone_size[1] - MARGIN,
                                                                       HEIGHT]), rng)
@@ -77,7 +74,7 @@ class PackingBoxesPairs(Task):
             lo, hi = leaves[int(rng.integers(len(leaves)))]
             self._spawn_box(env, rng, hi - lo, rgba(others[int(rng.integers(len(others)))]))
 
-        zone = Zone(Target(zone_pos, zone_yaw), tuple(zone_size[:2]), zmax=ZONE_ZMAX)
+        zone = Zone(zone_pose, tuple(zone_size[:2]), zmax=ZONE_ZMAX)
         n = len(boxes)
         self.goals = [Goal(
             objects=tuple(boxes), symmetries=(0.0,) * n, targets=tuple(slots), matches=np.eye(n, dtype=bool),

@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..assets import add_container
-from ..colors import BROWNS, split_colors
+from ..colors import split_colors
 from ..colors import rgba as color_rgba
 from ..shapes import SHAPE_HEIGHT, SHAPE_NAMES, add_shape, circumradius, split_shapes
-from .task import Goal, Target, Task, Zone, spawn_footprint
+from .task import Goal, Task, Zone, spawn_container
 
 ZONE_POINTS = np.zeros((1, 3))
 """Each shape's zone sample points in its own frame: its origin only (the benchmark's effective rule)."""
@@ -40,10 +39,7 @@ class PackingShapes(Task):
         colors = rng.permutation(split_colors("unseen-colors", split))[:N_OBJECTS]
 
         size = tuple(float(s) for s in rng.uniform(0.1, 0.15, 2))
-        side, radius = spawn_footprint(size)
-        xy, yaw = env.random_pose(side, rng)
-        box = add_container(env.client, (*size, BOX_HEIGHT), (*BROWNS["brown"], 1.0), (*xy, BOX_HEIGHT / 2), yaw)
-        env.register(box, radius, movable=False)
+        box, box_pose = spawn_container(env, rng, (*size, BOX_HEIGHT))
 
         objects = []
         for sid, color in zip(shape_ids, colors):
@@ -51,7 +47,7 @@ class PackingShapes(Task):
             objects.append(add_shape(env.client, int(sid), color_rgba(color), (*obj_xy, SHAPE_HEIGHT / 2), obj_yaw))
             env.register(objects[-1], circumradius(int(sid)), movable=True)
 
-        zone = Zone(Target((*xy, 0.0), yaw), size)
+        zone = Zone(box_pose, size)
         self.max_steps = 1
         self.goals = [Goal(
             objects=(objects[0],), symmetries=(0.0,), targets=(zone.pose,), matches=np.ones((1, 1), bool),

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..assets import MUG_HANDLE, MUG_HEIGHT, MUG_RADIUS, add_block, add_container, add_mug
-from ..colors import BROWNS, rgba, split_colors
+from ..assets import MUG_HANDLE, MUG_HEIGHT, MUG_RADIUS, add_block, add_mug
+from ..colors import rgba, split_colors
 from .put_block_in_bowl import BLOCK_FOOTPRINT, BLOCK_RADIUS
-from .task import Goal, Part, Target, Task, Zone, box_points, spawn_footprint, world_to_object
+from .task import Goal, Part, Task, Zone, box_points, spawn_container, world_to_object
 
 HANDLE = Part((*MUG_HANDLE[0][:2], 0.0), (*MUG_HANDLE[1][:2], MUG_HEIGHT + 0.01))
 """The handle's footprint at any height: x and y tell handle from body (the top-down surface points
@@ -61,11 +61,7 @@ class PickObjectPartInBox(Task):
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         size = (*rng.uniform(0.15, 0.2, size=2), BOX_HEIGHT)
-        side, radius = spawn_footprint(size)
-        xy, box_yaw = env.random_pose(side, rng)
-        box_pos = (*xy, BOX_HEIGHT / 2)
-        box = add_container(env.client, size, BROWNS["brown"] + (1.0,), box_pos, box_yaw)
-        env.register(box, radius, movable=False)
+        box, target = spawn_container(env, rng, size)
 
         palette = [c for c in split_colors(self.variant, split) if c != "brown"]
         colors = [str(c) for c in rng.choice(palette, size=1 + N_DISTRACTOR_MUGS + N_DISTRACTOR_BLOCKS,
@@ -75,7 +71,6 @@ class PickObjectPartInBox(Task):
             bxy, yaw = env.random_pose(BLOCK_FOOTPRINT, rng)
             env.register(add_block(env.client, rgba(color), (*bxy, 0.02), yaw), BLOCK_RADIUS, movable=True)
 
-        target = Target(box_pos, box_yaw)
         self.goals = [Goal(
             objects=(mugs[0],), symmetries=(0.0,), targets=(target,), matches=np.ones((1, 1), dtype=bool),
             instruction=self.template.format(colour=colors[0]), target_bodies=(box,), metric="zone",

@@ -26,6 +26,8 @@ import numpy as np
 import pybullet as p
 
 from ...perception.geometry import quat_to_yaw
+from ..assets import add_container
+from ..colors import BROWNS
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,17 @@ def box_points(size, spacing: float = 0.02) -> np.ndarray:
     grid ``arange(-d/2, d/2, spacing)`` per axis (so a 4 cm block gives 2 x 2 x 2 points)."""
     axes = [np.arange(-d / 2, d / 2, spacing) for d in size]
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def spawn_container(env, rng: np.random.Generator, size) -> tuple[int, Target]:
+    """The packing tasks' fixed brown open box, outer size (zx, zy, zh) m, at a random free pose,
+    registered as an obstacle. Returns its body id and pose (its centre: z = zh / 2)."""
+    side, radius = spawn_footprint(size)
+    xy, yaw = env.random_pose(side, rng)
+    pose = Target((float(xy[0]), float(xy[1]), size[2] / 2), yaw)
+    body = add_container(env.client, size, BROWNS["brown"] + (1.0,), pose.position, yaw)
+    env.register(body, radius, movable=False)
+    return body, pose
 
 
 def spawn_footprint(size_xy) -> tuple[float, float]:
