@@ -100,6 +100,18 @@ def test_other_figures_draw(tmp_path):
         plots.plot_crop_gallery(np.zeros((0, 8, 8, 3), np.uint8), [])
 
 
+def test_task_gallery_draws_one_titled_map_per_task():
+    from gem_lite.perception.observation import TopDown
+
+    tops = [TopDown(np.full((320, 160, 3), 40 * i, np.uint8), np.zeros((320, 160), np.float32),
+                    np.zeros((320, 160), np.int32), DEFAULT_GRID) for i in range(7)]
+    fig = plots.plot_task_gallery(tops, [f"task {i}: do thing {i}" for i in range(7)], ncols=4)
+    drawn = [ax for ax in fig.axes if ax.images]
+    assert len(fig.axes) == 8 and len(drawn) == 7  # a 2 x 4 grid, the last panel empty
+    assert [ax.get_title() for ax in drawn] == [f"task {i}: do thing {i}" for i in range(7)]
+    assert drawn[3].images[0].get_array()[0, 0, 0] == 120
+
+
 # ---- lessons: equivariance helpers ----------------------------------------------------------------
 def test_track_argmax_finds_the_object_pose():
     n, k, size = 16, 13, 40

@@ -10,6 +10,7 @@ notebook the inline backend shows the returned figure; tests run with Agg).
 """
 from __future__ import annotations
 
+import textwrap
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -87,6 +88,20 @@ def plot_top_down(top, title: str = ""):
         ax.set_xlabel("world x (m)")
     axes[0].set_ylabel("world y (m)  (row u grows downwards)")
     fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_task_gallery(tops: Sequence, titles: Sequence[str], ncols: int = 5):
+    """One fused top-down colormap per task (``TopDown`` records), titled by its instruction."""
+    plt = _plt()
+    nrows = -(-len(tops) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(2.6 * ncols, 4.6 * nrows), squeeze=False)
+    for ax, top, title in zip(axes.flat, tops, titles):
+        ax.imshow(top.colormap, extent=world_extent(top.grid))
+        ax.set_title(textwrap.fill(title, 28), fontsize=8)
+    for ax in axes.flat:
+        _clean(ax)
     fig.tight_layout()
     return fig
 
