@@ -102,6 +102,17 @@ def test_unreachable_pose_has_no_ik_solution(env):
     assert env.robot.ik((0.5, 0.0, 0.05), 0.0) is not None
 
 
+def test_slow_moves_get_a_proportional_step_budget(env):
+    """A 2.5 rad move at the rope's carry speed (0.001 rad/step) needs 2500 steps, more than the
+    2400 a default-speed move gets; it must arrive, not time out."""
+    env.reset(VARIANTS[0], 10001, "test")
+    robot = env.robot
+    target = robot.joint_positions() + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.5])  # the last wrist joint
+    n0 = env.sim_steps
+    assert robot.movej(target, env.step_simulation, speed=0.001)
+    assert 2400 < env.sim_steps - n0 < 2700 and np.abs(robot.joint_positions() - target).max() < 0.01
+
+
 def test_missed_pick_grasps_nothing(env):
     obs, info = env.reset(VARIANTS[0], 10001, "test")
     before = info["objects"]

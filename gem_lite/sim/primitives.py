@@ -20,9 +20,6 @@ import numpy as np
 
 from .robot import wrists_near
 
-DESCEND_TOLERANCE = 1e-3
-"""rad, joint tolerance of each 1 mm descent step, so that the descent really moves 1 mm a step."""
-
 FLOOR = -0.01
 """Descents stop below this z (m): the ground at z = 0 is always touched before."""
 
@@ -71,7 +68,11 @@ class PickPlaceConfig:
     primitive ``speed``; align-rope 0.001); None = ``speed``. short_turn: turn the wrist the short
     way while carrying; False keeps the benchmark's wrapped wrist angles, with which a held object
     may spin a full extra turn on the way (harmless for a block, it winds up a rope).
-    grip: how the suction holds, "rigid" (the benchmark) or "pivot" (``UR5Suction.activate``)."""
+    grip: how the suction holds, "rigid" (the benchmark) or "pivot" (``UR5Suction.activate``).
+    descend_tolerance: rad, joint tolerance of each 1 mm descent step; a 1 mm step turns the joints
+    by ~0.003 rad, under the arm's 0.01 rad tolerance, so with that (the benchmark's, align-rope's)
+    the targets are skipped and the tip comes down at 0.01 rad/step, 3-4 mm a step, which tips a
+    2 cm kitting shape over before the suction holds it."""
 
     approach: float = 0.32
     lift: float = 0.32
@@ -80,12 +81,14 @@ class PickPlaceConfig:
     carry_speed: float | None = None
     short_turn: bool = False
     grip: str = "rigid"
+    descend_tolerance: float = 1e-3
 
 
-def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_every: int = 10,
-             near: np.ndarray | None = None) -> bool:
+def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, tolerance: float,
+             ik_every: int = 10, near: np.ndarray | None = None) -> bool:
     """Lower the tip target from ``start`` in ``step`` increments until contact; False if FLOOR is
-    reached first or the motion budget runs out. ``near``: joint angles to keep the wrists next to (``UR5Suction.ik``).
+    reached first or the motion budget runs out. tolerance: joint tolerance of each step (rad).
+    near: joint angles to keep the wrists next to (``UR5Suction.ik``).
 
     IK is solved every ``ik_every`` increments (1 cm) and the joint targets in between are linearly
     interpolated: the same 1 mm straight descent as the benchmark up to micrometres, at a tenth
@@ -101,10 +104,8 @@ def _descend(env, start: np.ndarray, yaw: float, speed: float, step: float, ik_e
             if robot.detect_contact():
                 return True
             # A target below the surface is never reached: stop the move at the first contact.
-            # A 1 mm step turns the joints by ~0.003 rad, under movej's 0.01 rad tolerance: without a
-            # finer one the targets are skipped and the tip descends at 0.01 rad/step (~1.8 m/s).
             if not robot.movej(q_prev + (q_next - q_prev) * k / ik_every, env.step_simulation, speed,
-                               stop=robot.detect_contact, tolerance=DESCEND_TOLERANCE):
+                               stop=robot.detect_contact, tolerance=tolerance):
                 return False
         z, q_prev = z_next, q_next
     return robot.detect_contact()
@@ -129,7 +130,8 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
 
     if not robot.movej(q[0], env.step_simulation, config.speed):
         return "motion step budget exhausted on the approach to the pick"
-    if not _descend(env, waypoints[0], action.pick.yaw, config.speed, config.descend_step):
+    if not _descend(env, waypoints[0], action.pick.yaw, config.speed, config.descend_step,
+                    config.descend_tolerance):
         robot.movej(q[0], env.step_simulation, config.speed)
         return "nothing touched during the pick descent"
     robot.activate(env.movable, grip=config.grip)
@@ -141,7 +143,7 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
         return None
     if not robot.movej(q[2], env.step_simulation, carry):
         return "motion step budget exhausted on the way to the place"
-    _descend(env, waypoints[2], action.place.yaw, carry, config.descend_step,
+    _descend(env, waypoints[2], action.place.yaw, carry, config.descend_step, config.descend_tolerance,
              near=q[2] if config.short_turn else None)
     robot.release()
     robot.movej(q[3], env.step_simulation, config.speed)

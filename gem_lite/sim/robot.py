@@ -66,7 +66,8 @@ def tool_quat(yaw: float) -> tuple[float, float, float, float]:
 @dataclass(frozen=True)
 class MotionConfig:
     """Joint motion settings. speed: rad per physics step (benchmark 0.01).
-    max_steps: budget of one ``movej`` (benchmark: 5 s wall clock; 2400 steps = 5 s of sim time).
+    max_steps: budget of one ``movej`` at ``speed`` (benchmark: 5 s wall clock; 2400 steps = 5 s of
+    sim time); slower moves get proportionally more.
     tolerance: rad, every joint within it ends the move. ik_tolerance: m, larger IK residual =
     unreachable."""
 
@@ -212,7 +213,10 @@ class UR5Suction:
         step); False when the step budget ran out."""
         speed = self.motion.speed if speed is None else speed
         tolerance = self.motion.tolerance if tolerance is None else tolerance
-        for _ in range(self.motion.max_steps):
+        # The budget is for moves at the default speed; a slower move (the rope's carry at 0.001
+        # rad/step, a push at 0.003) gets proportionally more steps, not a timeout mid-carry.
+        budget = int(self.motion.max_steps * max(1.0, self.motion.speed / speed))
+        for _ in range(budget):
             q = self.joint_positions()
             delta = target - q
             if np.all(np.abs(delta) < tolerance) or (stop is not None and stop()):

@@ -10,7 +10,9 @@ max_steps = 20.
 Pick-and-place as the benchmark's for this task: lift only 2 cm and carry slowly (0.001 rad per
 physics step), so a carried bead drags the rope along the table instead of swinging it. Two more
 settings keep a pulled 0.1 kg bead from twisting the arm (``PickPlaceConfig``): the wrist turns
-the short way, and the suction holds the bead on a pivot (position only, no tip contact).
+the short way, and the suction holds the bead on a pivot (position only, no tip contact). The
+descents keep the benchmark's coarse joint tolerance (0.01 rad): with the fine one of the rigid
+tasks, test seed 10001 scored 0.6 instead of 1.0.
 """
 from __future__ import annotations
 
@@ -56,7 +58,8 @@ class AlignRope(Task):
     pos_eps = 0.02
     completion = "done aligning the rope."
     template = "align the rope from {direction}"
-    primitive_options = {"lift": 0.02, "carry_speed": 0.001, "short_turn": True, "grip": "pivot"}
+    primitive_options = {"lift": 0.02, "carry_speed": 0.001, "short_turn": True, "grip": "pivot",
+                         "descend_tolerance": 0.01}
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         xy, yaw = env.random_pose(L, rng)
