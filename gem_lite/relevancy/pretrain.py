@@ -28,9 +28,9 @@ from tqdm.auto import tqdm
 from ..config import ASSETS_DIR, resolve_device
 from . import tiny_clip
 from .backends import OPENAI_MEAN, OPENAI_STD
-from .pretrain_data import (COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES, UNSEEN_COLORS,
-                            ContextPool, CropConfig, class_name, eval_crops, eval_prompts, resize_crops,
-                            sample_batch, vocabulary)
+from .pretrain_data import (CLASS_COLOUR, CLASS_KIND, COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES,
+                            UNSEEN_COLORS, ContextPool, CropConfig, eval_crops, eval_prompts, sample_batch,
+                            vocabulary)
 
 
 @dataclass(frozen=True)
@@ -46,10 +46,10 @@ class PretrainConfig:
     """
 
     seed: int = 0
-    steps: int = 600
+    steps: int = 1000
     batch_size: int = 128
     lr: float = 2e-3
-    warmup: int = 60
+    warmup: int = 80
     weight_decay: float = 0.05
     betas: tuple[float, float] = (0.9, 0.98)
     n_scenes: int = 300
@@ -64,7 +64,7 @@ EVAL_SCENE_OFFSET = 1_000_000
 
 
 def clip_loss(image_emb: torch.Tensor, text_emb: torch.Tensor, classes: torch.Tensor,
-              logit_scale: torch.Tensor) -> torch.Tensor:
+              logit_scale: torch.Tensor, kind_only: torch.Tensor | None = None) -> torch.Tensor:
     """Symmetric multi-positive InfoNCE (the CLIP loss when every class is unique in the batch).
 
     ============  ========  ==============================================
@@ -72,14 +72,19 @@ def clip_loss(image_emb: torch.Tensor, text_emb: torch.Tensor, classes: torch.Te
     text_emb      (B, D)    L2-normalised caption embeddings, row i pairs with image i
     classes       (B,)      class id of pair i; equal ids are all positives
     logit_scale   ()        exp of the learnt temperature
+    kind_only     (B,)      bool, optional: caption j names only its kind ("the pentagon"), so it
+                            is also a positive for image i of another class of the same kind
     returns       ()        mean of the image->text and text->image cross-entropies
     ============  ========  ==============================================
     """
-    logits = logit_scale * image_emb @ text_emb.T                  # (B, B)
-    positive = (classes[:, None] == classes[None, :]).float()      # (B, B)
-    target = positive / positive.sum(1, keepdim=True)              # rows sum to 1
-    loss_i = -(target * F.log_softmax(logits, dim=1)).sum(1).mean()
-    loss_t = -(target * F.log_softmax(logits.T, dim=1)).sum(1).mean()
+    logits = logit_scale * image_emb @ text_emb.T                  # (B, B), image i x caption j
+    positive = classes[:, None] == classes[None, :]                # (B, B)
+    if kind_only is not None:
+        kind = torch.as_tensor(CLASS_KIND, device=classes.device)[classes]
+        positive = positive | (kind_only[None, :] & (kind[:, None] == kind[None, :]))
+    positive = positive.float()
+    loss_i = -(positive / positive.sum(1, keepdim=True) * F.log_softmax(logits, dim=1)).sum(1).mean()
+    loss_t = -(positive.T / positive.T.sum(1, keepdim=True) * F.log_softmax(logits.T, dim=1)).sum(1).mean()
     return (loss_i + loss_t) / 2
 
 
@@ -124,10 +129,10 @@ def train(model, pool: ContextPool, cfg: PretrainConfig, device: str = "cpu", pr
             break
         for group in opt.param_groups:
             group["lr"] = lr_at(step, cfg)
-        images, captions, classes = sample_batch(pool, rng, cfg.batch_size, size, OPENAI_MEAN, OPENAI_STD)
+        images, captions, classes, kind_only = sample_batch(pool, rng, cfg.batch_size, size, OPENAI_MEAN, OPENAI_STD)
         img = F.normalize(model.encode_image(images.to(device)), dim=-1)
         txt = encode_captions(model, tokenizer, captions)
-        loss = clip_loss(img, txt, classes.to(device), model.logit_scale.exp())
+        loss = clip_loss(img, txt, classes.to(device), model.logit_scale.exp(), kind_only.to(device))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -143,30 +148,35 @@ def train(model, pool: ContextPool, cfg: PretrainConfig, device: str = "cpu", pr
 
 @torch.no_grad()
 def evaluate(backend, pool: ContextPool, seed: int = 0, crop_cfg: CropConfig = CropConfig()) -> dict:
-    """Zero-shot top-1 over the N_CLASSES prompts "a {colour} {kind}" on one fixed-seed crop per
-    held-out object context. Returns accuracies overall, by colour split, by source and per class
-    part, plus ``n`` (number of crops)."""
+    """Zero-shot top-1 over the N_CLASSES prompts (``eval_prompts``: "a {colour} {kind}", "the
+    lightest brown block", "the pentagon hole", ...) on one fixed-seed crop per held-out object
+    context. Returns accuracies overall, by colour split (colour-labelled kinds only), by source,
+    per colour and per kind, plus ``n`` (number of crops)."""
     crops, truth = eval_crops(pool, seed, crop_cfg)
     source = np.asarray([pool.source[i] for i in range(len(pool)) if pool.classes[i] != EMPTY_CLASS])
     text = backend.encode_text(eval_prompts())                        # (K, D)
     pred = (backend.encode_images(crops) @ text.T).argmax(1).numpy()  # (N,)
     ok = pred == truth
-    colour_t, colour_p = truth // len(OBJECT_KINDS), pred // len(OBJECT_KINDS)
+    colour_t, colour_p = CLASS_COLOUR[truth], CLASS_COLOUR[pred]
+    kind_t, kind_p = CLASS_KIND[truth], CLASS_KIND[pred]
+    coloured = colour_t >= 0
     unseen = np.isin(colour_t, [COLOR_NAMES.index(c) for c in UNSEEN_COLORS])
 
     def acc(mask) -> float:
         return float(ok[mask].mean()) if mask.any() else float("nan")
 
-    out = {"n": int(ok.size), "all": acc(np.ones_like(ok)), "seen_colours": acc(~unseen), "unseen_colours": acc(unseen),
+    out = {"n": int(ok.size), "n_classes": N_CLASSES, "all": acc(np.ones_like(ok)),
+           "seen_colours": acc(coloured & ~unseen), "unseen_colours": acc(unseen),
            "top_down": acc(source == 0), "views": acc(source > 0),
-           "colour_only": float((colour_t == colour_p).mean()),
-           "kind_only": float((truth % len(OBJECT_KINDS) == pred % len(OBJECT_KINDS)).mean())}
+           "colour_only": float((colour_t == colour_p)[coloured].mean()) if coloured.any() else float("nan"),
+           "kind_only": float((kind_t == kind_p).mean())}
     for s, name in enumerate(SOURCES):
         out[f"source/{name}"] = acc(source == s)
     for c, name in enumerate(COLOR_NAMES):
         out[f"colour/{name}"] = acc(colour_t == c)
     for k, kind in enumerate(OBJECT_KINDS):
-        out[f"kind/{kind.name}"] = acc(truth % len(OBJECT_KINDS) == k)
+        out[f"kind/{kind.name}"] = acc(kind_t == k)
+        out[f"n_kind/{kind.name}"] = int((kind_t == k).sum())
     return out
 
 

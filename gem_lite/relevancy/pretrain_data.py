@@ -3,47 +3,64 @@
 Pipeline (every step seeded by one ``np.random.Generator``):
 
 1. ``random_scene``: 4-10 objects of the kinds in ``OBJECT_KINDS`` (data-driven: a new task adds
-   its object kinds there and retrains) in any of the 11 benchmark colours, some blocks resting in
-   bowls, random yaw; rendered by ``gem_lite.sim`` (three RealSense views + fused top-down map).
+   its object kinds there and retrains) in any of their labels (the 11 benchmark colours, or the
+   stands' fixed brown shades), some blocks resting in bowls, random yaw; built by the
+   ``pretrain_objects`` adapters and rendered by ``gem_lite.sim`` (three RealSense views + fused
+   top-down map). Part kinds (the mug handle) are regions of their whole objects.
 2. ``cut_contexts``: for every object visible in a source image (the top-down colormap or one of
    the views), a square *context* window around it at native resolution, zero-padded at borders,
    plus a few windows of bare table. Neighbouring objects stay in the window as distractors.
 3. ``sample_batch``: a jittered square crop of a context (either object-relative, 0.7-2.6 x the
    object's extent, or the relevancy extractor's fixed pixel size p), a flip and 90-degree turns,
-   a caption from ``TEMPLATES``, all resized to the model input like ``ClipBackend.preprocess``.
+   a caption from its kind's templates, all resized to the model input like ``ClipBackend.preprocess``.
 
 Shapes: context (S, S, 3) uint8 with the object centred, S = max(3.5 x extent, 80) px;
-batch images (B, 3, S, S) float32 (S = the config's image_size) (normalised), class ids (B,) int64 where class
-``k = colour_index * len(OBJECT_KINDS) + kind_index`` and ``EMPTY_CLASS`` = bare table.
+batch images (B, 3, S, S) float32 (S = the config's image_size) (normalised), class ids (B,) int64:
+class k is ``CLASSES[k]`` = (label, kind index), every label of every kind in ``OBJECT_KINDS``
+order, and ``EMPTY_CLASS`` = bare table.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..sim.colors import COLORS, EVAL_COLORS, TRAIN_COLORS
+from ..sim.assets import MUG_RADIUS
+from ..sim.colors import BROWNS, COLORS, EVAL_COLORS, TRAIN_COLORS, rgba
+from ..sim.shapes import SHAPE_NAMES
+from . import pretrain_objects as B
 
 
 @dataclass(frozen=True)
 class ObjectKind:
-    """One object kind the tasks use. builder: name of the ``gem_lite.sim.assets`` function that
-    adds it (client, rgba, position, yaw); radius: footprint radius (m) for non-overlapping
-    placement; z: centre height on the table (m)."""
+    """One object kind the tasks name, as data.
+
+    name / plural: the noun the instructions use ({o} / {os} in templates). builder: a
+    ``pretrain_objects`` builder ``(client, rgba, position, yaw, rng) -> body ids``; None for a
+    *part* kind. radius: footprint radius (m) for non-overlapping placement. labels: the words
+    that tell this kind's classes apart ({c}): the 11 colours, fixed brown shades, or one label.
+    templates: its captions; a template without "{c}" names the kind only, so it is a correct
+    caption of every class of the kind (the loss treats it so). eval_template: the zero-shot
+    prompt of each class. weight: relative share of training crops and scene objects.
+    part_of / part_min_x: a part kind is the region of every ``part_of`` object whose points lie
+    beyond ``part_min_x`` (m) along the object frame's +x (the mug's handle).
+    """
 
     name: str
     plural: str
-    builder: str
+    builder: Callable | None
     radius: float
-    z: float
+    labels: tuple[str, ...] = tuple(COLORS)
+    templates: tuple[str, ...] = ()
+    eval_template: str = "a {c} {o}"
+    weight: float = 1.0
+    part_of: str | None = None
+    part_min_x: float = 0.0
 
 
-OBJECT_KINDS: tuple[ObjectKind, ...] = (  # put-block-in-bowl; later tasks append their objects
-    ObjectKind("block", "blocks", "add_block", 0.029, 0.02),
-    ObjectKind("bowl", "bowls", "add_bowl", 0.062, 0.0),
-)
 COLOR_NAMES: tuple[str, ...] = tuple(COLORS)
 UNSEEN_COLORS: tuple[str, ...] = tuple(c for c in EVAL_COLORS if c not in TRAIN_COLORS)
 """Colours the robot demos never show (orange, purple, pink, white); tiny-sim still learns them."""
@@ -52,61 +69,137 @@ TEMPLATES: tuple[str, ...] = (
     "a {c} {o}", "the {c} {o}", "{c} {o}", "a photo of a {c} {o}", "the {c} {os}", "{c} {os}",
     "pick up the {c} {o}", "put the {c} {os}", "in a {c} {o}", "the {o} that is {c}",
 )
+"""The generic colour-and-noun captions (put-block-in-bowl's; every coloured kind uses most)."""
+SHAPE_TEMPLATES: tuple[str, ...] = TEMPLATES[:6] + ("put the {c} {o}", "{o}", "the {o}", "pack the {o}")
+SHADES: dict[str, tuple[float, float, float]] = {  # shade label -> RGB 0-1 (stands are always brown)
+    "lightest brown": BROWNS["lightbrown"], "middle brown": BROWNS["brown"], "darkest brown": BROWNS["darkbrown"],
+    "lighter brown side": BROWNS["lightbrown"], "middle of the stand": BROWNS["brown"],
+    "darker brown side": BROWNS["darkbrown"],
+}
+ROPE_PATHS = ("front left tip to front right tip", "back right corner to back left corner",
+              "front right tip to back right corner", "back left corner to front left tip")
+"""align-rope's place phrases name the square's corners and tips: spatial words tiny-sim cannot
+ground from randomly turned crops; captions of the rope teach it only that they go with a rope."""
+
+OBJECT_KINDS: tuple[ObjectKind, ...] = (
+    ObjectKind("block", "blocks", B.block, 0.035, templates=TEMPLATES + (
+        "the {c} and {c2} blocks", "{c} and {c2} block", "pack all the {c} blocks", "put the {c} block on"),
+        weight=2.0),
+    ObjectKind("bowl", "bowls", B.bowl, 0.062, templates=TEMPLATES, weight=2.0),
+    ObjectKind("ring", "rings", B.ring, 0.045, templates=TEMPLATES[:6] + ("move the {c} ring", "put the {c} ring",
+                                                                           "the ring", "pack the ring")),
+    ObjectKind("square", "squares", B.square, 0.085, templates=TEMPLATES[:6] + (
+        "into the {c} square", "the {c} zone", "push the blocks into the {c} square", "the square")),
+    ObjectKind("mug", "mugs", B.mug, 0.058, templates=TEMPLATES[:7] + ("pick the {c} mug",)),
+    ObjectKind("mug handle", "mug handles", None, 0.0, templates=(
+        "the {c} mug handle", "the handle of the {c} mug", "{c} mug handle", "pick the {c} mug by its handle",
+        "the {c} handle", "a {c} handle"), eval_template="the {c} mug handle", part_of="mug",
+        part_min_x=MUG_RADIUS + 0.002),
+    ObjectKind("box", "boxes", B.box, 0.12, templates=TEMPLATES[:6] + (
+        "place it in the {c} box", "pack all the blocks into the {c} box", "into the {c} box", "pack it in the {c} box")),
+    ObjectKind("pile", "piles", B.pile, 0.045, templates=(
+        "a pile of {c} blocks", "the pile of {c} blocks", "push the pile of {c} blocks", "{c} pile",
+        "small {c} blocks", "the {c} pile")),
+    ObjectKind("rope", "ropes", B.rope, 0.13, labels=("red",), templates=(
+        "the rope", "a rope", "rope", "the red rope", "align the rope") + tuple(
+        f"align the rope from {path}" for path in ROPE_PATHS), eval_template="the rope"),
+    ObjectKind("stand tile", "stand tiles", B.stand_tile, 0.036, labels=("lightest brown", "middle brown",
+                                                                          "darkest brown"), templates=(
+        "the {c} block", "{c} block", "put the block on the {c} block", "a {c} block"), eval_template="the {c} block"),
+    ObjectKind("hanoi side", "hanoi sides", B.hanoi_side, 0.085, labels=tuple(SHADES)[3:], templates=(
+        "the {c}", "{c}", "move the ring to the {c}", "a photo of the {c}"), eval_template="the {c}"),
+) + tuple(ObjectKind(name, name + "s", B.kitting_shape(i), 0.043, templates=SHAPE_TEMPLATES, weight=0.3)
+          for i, name in enumerate(SHAPE_NAMES) if name not in ("ring", "square")) + tuple(
+    ObjectKind(f"{name} hole", f"{name} holes", B.kit_hole(i), 0.071, labels=("",), templates=(
+        "the {o}", "a {o}", "{o}", "the {o} in the kit", "the top {o}", "the bottom {o}", "the left {o}",
+        "the right {o}"), eval_template="the {o}", weight=0.1)
+    for i, name in enumerate(SHAPE_NAMES))
+"""Every object of the registered tasks (``gem_lite.sim.tasks``). "ring" and "square" are one kind
+each for the Hanoi disk / zone outline and the kitting shape of that name, as the instructions use
+one word for both; the 20 kit holes are uncoloured."""
+
+CLASSES: tuple[tuple[str, int], ...] = tuple((label, k) for k, kind in enumerate(OBJECT_KINDS) for label in kind.labels)
+"""Class k = (label, kind index): every (colour or shade, kind) pair a caption can name."""
 EMPTY_CAPTIONS: tuple[str, ...] = ("the table", "an empty table", "empty space", "the empty table")
-EVAL_TEMPLATE = "a {c} {o}"
-N_CLASSES = len(COLOR_NAMES) * len(OBJECT_KINDS)
+N_CLASSES = len(CLASSES)
 EMPTY_CLASS = N_CLASSES
+CLASS_KIND = np.array([k for _, k in CLASSES] + [-1], np.int64)
+"""(N_CLASSES + 1,) kind index of each class; -1 for the table."""
+CLASS_COLOUR = np.array([COLOR_NAMES.index(c) if c in COLORS else -1 for c, _ in CLASSES] + [-1], np.int64)
+"""(N_CLASSES + 1,) palette index of each class's colour; -1 for shades, single-label kinds and the table."""
+_CLASS_INDEX = {(label, OBJECT_KINDS[k].name): i for i, (label, k) in enumerate(CLASSES)}
 SOURCES = ("top_down", "front", "left", "right")
 """Source index 0 is the fused top-down colormap; 1-3 the camera views."""
 
 
-def class_id(colour: str, kind: str) -> int:
-    """(colour name, kind name) -> class k = colour_index * n_kinds + kind_index."""
-    names = [k.name for k in OBJECT_KINDS]
-    return COLOR_NAMES.index(colour) * len(OBJECT_KINDS) + names.index(kind)
+def kind_index(name: str) -> int:
+    """Kind name -> index in OBJECT_KINDS."""
+    return [k.name for k in OBJECT_KINDS].index(name)
+
+
+def class_id(label: str, kind: str) -> int:
+    """(colour or shade label, kind name) -> class id."""
+    return _CLASS_INDEX[(label, kind)]
 
 
 def class_name(k: int) -> tuple[str, str]:
-    """Class id -> (colour, kind); the empty class -> ("", "table")."""
+    """Class id -> (label, kind name); the empty class -> ("", "table")."""
     if k == EMPTY_CLASS:
         return "", "table"
-    return COLOR_NAMES[k // len(OBJECT_KINDS)], OBJECT_KINDS[k % len(OBJECT_KINDS)].name
+    label, kind = CLASSES[k]
+    return label, OBJECT_KINDS[kind].name
 
 
-def caption(k: int, rng: np.random.Generator) -> str:
-    """A random caption of class ``k`` from ``TEMPLATES`` (or ``EMPTY_CAPTIONS``)."""
+def label_rgba(label: str) -> tuple[float, float, float, float]:
+    """RGBA 0-1 of a class label: a palette colour or a fixed brown shade (grey for the colourless)."""
+    if label in COLORS:
+        return rgba(label)
+    return (*SHADES.get(label, (0.5, 0.5, 0.5)), 1.0)
+
+
+def _fill(template: str, label: str, kind: ObjectKind, other: str) -> str:
+    return template.format(c=label, o=kind.name, os=kind.plural, c2=other)
+
+
+def caption(k: int, rng: np.random.Generator) -> tuple[str, bool]:
+    """A random caption of class ``k`` from its kind's templates (or ``EMPTY_CAPTIONS``), and
+    whether it names the kind only (no "{c}": true of every class of that kind)."""
     if k == EMPTY_CLASS:
-        return EMPTY_CAPTIONS[rng.integers(len(EMPTY_CAPTIONS))]
-    colour, kind = class_name(k)
-    obj = OBJECT_KINDS[k % len(OBJECT_KINDS)]
-    return TEMPLATES[rng.integers(len(TEMPLATES))].format(c=colour, o=kind, os=obj.plural)
+        return EMPTY_CAPTIONS[rng.integers(len(EMPTY_CAPTIONS))], False
+    label, kind = CLASSES[k][0], OBJECT_KINDS[CLASSES[k][1]]
+    template = kind.templates[rng.integers(len(kind.templates))]
+    other = [c for c in COLOR_NAMES if c != label][rng.integers(len(COLOR_NAMES) - 1)]  # "{c} and {c2} blocks"
+    return _fill(template, label, kind, other), "{c}" not in template and len(kind.labels) > 1
 
 
 def vocabulary() -> list[str]:
     """Every word that can appear in a training caption (sorted)."""
     from .tiny_clip import words
 
-    out = set()
-    for t in TEMPLATES + EMPTY_CAPTIONS:
-        for c in COLOR_NAMES:
-            for o in OBJECT_KINDS:
-                out.update(words(t.format(c=c, o=o.name, os=o.plural)))
+    out = set(w for t in EMPTY_CAPTIONS for w in words(t))
+    for label, k in CLASSES:
+        kind = OBJECT_KINDS[k]
+        for t in kind.templates:
+            for other in (COLOR_NAMES if "{c2}" in t else COLOR_NAMES[:1]):
+                out.update(words(_fill(t, label, kind, other)))
     return sorted(out)
 
 
 def eval_prompts() -> list[str]:
-    """The N_CLASSES zero-shot prompts "a {colour} {kind}" in class order."""
-    return [EVAL_TEMPLATE.format(c=c, o=o) for c, o in map(class_name, range(N_CLASSES))]
+    """The N_CLASSES zero-shot prompts (each kind's ``eval_template``) in class order."""
+    return [_fill(OBJECT_KINDS[k].eval_template, label, OBJECT_KINDS[k], "") for label, k in CLASSES]
 
 
 @dataclass(frozen=True)
 class SceneObject:
-    """An object to place: kind index, colour name, world position (3,) m, yaw rad."""
+    """An object to place: kind index, class label (colour or shade), world position (x, y, z0) m
+    with z0 the height of its support, yaw rad, and the seed of its builder's generator."""
 
     kind: int
     colour: str
     position: tuple[float, float, float]
     yaw: float
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -120,29 +213,46 @@ class SceneConfig:
     max_tries: int = 200
 
 
+BOWL_LIFT = 0.004  # m: a block in a bowl rests on the bowl's floor
+
+
+def _in_bowl(rng: np.random.Generator, placed: list[SceneObject]) -> np.ndarray | None:
+    """xy (2,) in a random bowl that holds no block yet, or None."""
+    bowl, block = kind_index("bowl"), kind_index("block")
+    bowls = [o for o in placed if o.kind == bowl]
+    if not bowls:
+        return None
+    b = bowls[rng.integers(len(bowls))]
+    if any(o.kind == block and np.hypot(o.position[0] - b.position[0], o.position[1] - b.position[1]) < 0.03
+           for o in placed):
+        return None
+    return np.asarray(b.position[:2]) + rng.uniform(-0.015, 0.015, 2)
+
+
 def random_scene(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> list[SceneObject]:
-    """Non-overlapping objects on the workspace x in [0.25, 0.75], y in [-0.5, 0.5]."""
+    """Non-overlapping objects on the workspace x in [0.25, 0.75], y in [-0.5, 0.5]; kinds drawn by
+    ``weight`` (part kinds come with their whole objects), labels uniformly."""
+    whole = [i for i, k in enumerate(OBJECT_KINDS) if k.builder is not None]
+    weights = np.array([OBJECT_KINDS[i].weight for i in whole])
     n = int(rng.integers(cfg.n_objects[0], cfg.n_objects[1] + 1))
     placed: list[SceneObject] = []
     for _ in range(n):
-        kind = int(rng.integers(len(OBJECT_KINDS)))
-        obj, colour = OBJECT_KINDS[kind], COLOR_NAMES[rng.integers(len(COLOR_NAMES))]
-        bowls = [o for o in placed if OBJECT_KINDS[o.kind].name == "bowl"]
-        if obj.name == "block" and bowls and rng.random() < cfg.in_bowl:
-            bowl = bowls[rng.integers(len(bowls))]
-            if not any(OBJECT_KINDS[o.kind].name == "block" and np.hypot(o.position[0] - bowl.position[0],
-                       o.position[1] - bowl.position[1]) < 0.03 for o in placed):
-                xy = np.asarray(bowl.position[:2]) + rng.uniform(-0.015, 0.015, 2)
-                placed.append(SceneObject(kind, colour, (float(xy[0]), float(xy[1]), obj.z + 0.004),
-                                          float(rng.uniform(0, 2 * np.pi))))
+        kind = int(whole[rng.choice(len(whole), p=weights / weights.sum())])
+        obj = OBJECT_KINDS[kind]
+        label, seed = obj.labels[rng.integers(len(obj.labels))], int(rng.integers(2 ** 31))
+        if obj.name == "block" and rng.random() < cfg.in_bowl:
+            xy = _in_bowl(rng, placed)
+            if xy is not None:
+                placed.append(SceneObject(kind, label, (float(xy[0]), float(xy[1]), BOWL_LIFT),
+                                          float(rng.uniform(0, 2 * np.pi)), seed))
                 continue
         for _ in range(cfg.max_tries):
             m = cfg.margin + obj.radius
             xy = rng.uniform([0.25 + m, -0.5 + m], [0.75 - m, 0.5 - m])
             if all(np.hypot(*(xy - o.position[:2])) > obj.radius + OBJECT_KINDS[o.kind].radius + 0.005
-                   for o in placed if o.position[2] <= OBJECT_KINDS[o.kind].z):
-                placed.append(SceneObject(kind, colour, (float(xy[0]), float(xy[1]), obj.z),
-                                          float(rng.uniform(0, 2 * np.pi))))
+                   for o in placed if o.position[2] == 0.0):
+                placed.append(SceneObject(kind, label, (float(xy[0]), float(xy[1]), 0.0),
+                                          float(rng.uniform(0, 2 * np.pi)), seed))
                 break
     return placed
 
@@ -184,17 +294,18 @@ def _window(image: np.ndarray, cy: float, cx: float, side: int) -> np.ndarray:
     return out
 
 
-def cut_contexts(image: np.ndarray, segmentation: np.ndarray, labels: dict[int, int], source: int,
-                 scene: int, rng: np.random.Generator, min_area: int = 12, n_empty: int = 2,
-                 context_scale: float = 3.5, min_side: int = 80) -> ContextPool:
+def cut_contexts(image: np.ndarray, objects: list[tuple[np.ndarray, int]], source: int, scene: int,
+                 rng: np.random.Generator, min_area: int = 12, n_empty: int = 2, context_scale: float = 3.5,
+                 min_side: int = 80) -> ContextPool:
     """Context windows of one source image.
 
-    image: (H, W, 3) uint8. segmentation: (H, W) int body id (-1 none). labels: body id -> class.
-    Objects with fewer than ``min_area`` visible pixels are skipped (occluded or out of view).
+    image: (H, W, 3) uint8. objects: [(mask (H, W) bool, class)], one per labelled object or part
+    (a mask may span several bodies: a pile, a rope). Objects with fewer than ``min_area`` visible
+    pixels are skipped (occluded or out of view). Bare-table windows avoid every object mask.
     """
     imgs, classes, extents = [], [], []
-    for body, k in labels.items():
-        rows, cols = np.nonzero(segmentation == body)
+    for mask, k in objects:
+        rows, cols = np.nonzero(mask)
         if rows.size < min_area:
             continue
         extent = float(max(rows.max() - rows.min(), cols.max() - cols.min()) + 1)
@@ -202,13 +313,15 @@ def cut_contexts(image: np.ndarray, segmentation: np.ndarray, labels: dict[int, 
         imgs.append(_window(image, (rows.min() + rows.max()) / 2, (cols.min() + cols.max()) / 2, side))
         classes.append(k)
         extents.append(extent)
-    objects = np.isin(segmentation, list(labels))
-    h, w = segmentation.shape
+    occupied = np.zeros(image.shape[:2], bool)
+    for mask, _ in objects:
+        occupied |= mask
+    h, w = image.shape[:2]
     for _ in range(n_empty * 10):  # bare-table windows: no object pixel inside
         if sum(c == EMPTY_CLASS for c in classes) >= n_empty:
             break
         cy, cx = rng.uniform(min_side / 2, [h - min_side / 2, w - min_side / 2])
-        win = objects[int(cy - min_side / 2):int(cy + min_side / 2), int(cx - min_side / 2):int(cx + min_side / 2)]
+        win = occupied[int(cy - min_side / 2):int(cy + min_side / 2), int(cx - min_side / 2):int(cx + min_side / 2)]
         if not win.any():
             imgs.append(_window(image, cy, cx, min_side))
             classes.append(EMPTY_CLASS)
@@ -260,19 +373,27 @@ def resize_crops(crops: list[np.ndarray], size: int, mean, std) -> torch.Tensor:
     return (x - torch.tensor(mean).view(1, 3, 1, 1)) / torch.tensor(std).view(1, 3, 1, 1)
 
 
-def sample_batch(pool: ContextPool, rng: np.random.Generator, batch_size: int, image_size: int,
-                 mean, std, cfg: CropConfig = CropConfig()) -> tuple[torch.Tensor, list[str], torch.Tensor]:
-    """One training batch: (B, 3, S, S) images, B captions, (B,) class ids.
+def sample_batch(pool: ContextPool, rng: np.random.Generator, batch_size: int, image_size: int, mean, std,
+                 cfg: CropConfig = CropConfig()) -> tuple[torch.Tensor, list[str], torch.Tensor, torch.Tensor]:
+    """One training batch: (B, 3, S, S) images, B captions, (B,) class ids, (B,) bool kind-only.
 
-    Object classes are drawn uniformly (then a random context of that class), the table class with
-    probability ``cfg.p_empty``; crops get a random flip and 90-degree turn.
+    A kind is drawn by ``ObjectKind.weight`` (so the 18 shapes do not crowd out the blocks and
+    bowls), then a class of it present in the pool, then a random context of that class; the table
+    class with probability ``cfg.p_empty``. kind-only[i]: caption i names its kind but no colour
+    (a positive for every class of that kind, see ``pretrain.clip_loss``). Crops get a random flip
+    and 90-degree turn.
     """
     by_class = [np.flatnonzero(pool.classes == k) for k in range(N_CLASSES + 1)]
-    present = [k for k in range(N_CLASSES) if by_class[k].size]
-    crops, captions, ks = [], [], []
+    kinds = sorted({int(CLASS_KIND[k]) for k in range(N_CLASSES) if by_class[k].size})
+    weights = np.array([OBJECT_KINDS[k].weight for k in kinds])
+    in_kind = {k: [c for c in range(N_CLASSES) if CLASS_KIND[c] == k and by_class[c].size] for k in kinds}
+    crops, captions, ks, kind_only = [], [], [], []
     for _ in range(batch_size):
-        k = EMPTY_CLASS if (rng.random() < cfg.p_empty and by_class[EMPTY_CLASS].size) \
-            else present[rng.integers(len(present))]
+        if rng.random() < cfg.p_empty and by_class[EMPTY_CLASS].size:
+            k = EMPTY_CLASS
+        else:
+            options = in_kind[kinds[rng.choice(len(kinds), p=weights / weights.sum())]]
+            k = options[rng.integers(len(options))]
         i = by_class[k][rng.integers(by_class[k].size)]
         img = pool.images[i]
         top, left, side = crop_box(img.shape[0], float(pool.extent[i]), int(pool.source[i]), rng, cfg)
@@ -280,9 +401,12 @@ def sample_batch(pool: ContextPool, rng: np.random.Generator, batch_size: int, i
         if rng.random() < 0.5:
             crop = crop[:, ::-1]
         crops.append(np.rot90(crop, int(rng.integers(4))))
-        captions.append(caption(k, rng))
+        text, only = caption(k, rng)
+        captions.append(text)
+        kind_only.append(only)
         ks.append(k)
-    return resize_crops(crops, image_size, mean, std), captions, torch.as_tensor(ks)
+    return (resize_crops(crops, image_size, mean, std), captions, torch.as_tensor(ks),
+            torch.as_tensor(kind_only))
 
 
 def eval_crops(pool: ContextPool, seed: int = 0, cfg: CropConfig = CropConfig()) -> tuple[list, np.ndarray]:
