@@ -103,7 +103,9 @@ def test_bad_images_are_rejected(tiny):
 
 
 def test_unknown_words_against_the_training_vocabulary(tiny):
-    assert {"red", "orange", "white", "block", "blocks", "bowl", "bowls", "table"} <= tiny.known_words
+    assert {"red", "orange", "white", "block", "blocks", "bowl", "bowls", "table", "ring", "mug", "handle",
+            "box", "pentagon", "hole", "rope", "pile", "square", "lightest"} <= tiny.known_words
     assert tiny.unknown_words("put the red blocks in a blue bowl") == []  # the task's own instruction
-    assert tiny.unknown_words("Pick up the BANANA, then the banana and a mug!") == ["banana", "then", "and", "mug"]
-    assert tiny.unknown_words("the red block left of the bowl") == ["left"]
+    assert tiny.unknown_words("pick the red mug by its handle and place it in the brown box") == []
+    assert tiny.unknown_words("Pick up the BANANA, then the banana and a mug!") == ["banana", "then"]
+    assert tiny.unknown_words("the red block beside the bowl") == ["beside"]

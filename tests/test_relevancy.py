@@ -300,7 +300,7 @@ TRAIN_COLOURS = ("blue", "red", "green", "yellow", "brown", "gray", "cyan")
 
 def test_tiny_sim_retrieval_top1_and_rejection():
     backend = _tiny_sim()
-    keys = [f"{c} {o}" for c in TRAIN_COLOURS for o in ("block", "bowl")]
+    keys = [f"{c} {o}" for c in TRAIN_COLOURS for o in ("block", "bowl", "ring", "mug", "box", "square")]
     db = CropDatabase(backend.name, backend.embed_dim, 32)
     db.add(backend, np.zeros((len(keys), 32, 32, 3), np.uint8), keys)
     from gem_lite.relevancy.visual import retrieval_threshold
@@ -310,7 +310,8 @@ def test_tiny_sim_retrieval_top1_and_rejection():
     emb = backend.encode_text(queries).numpy()
     got = [query_crop(db, e, tau) for e in emb]
     assert [g.phrase if g else None for g in got] == keys + keys  # exact and paraphrased keys
-    rejected = ["banana", "the hammer", "a red", "orange block", "purple bowl", "brown box", "red ring"]
+    rejected = ["banana", "the hammer", "a red", "red", "orange block", "purple bowl", "white ring", "pink mug",
+                "red pentagon", "the red mug handle", "red pile", "middle brown block", "pentagon hole", "the rope"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for phrase, e in zip(rejected, backend.encode_text(rejected).numpy()):

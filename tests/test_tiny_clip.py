@@ -10,18 +10,21 @@ import torch
 
 from gem_lite.relevancy import pretrain, tiny_clip
 from gem_lite.relevancy.backends import TINY_SIM_CHECKPOINT, load_backend
-from gem_lite.relevancy.pretrain_data import (COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, class_id,
-                                              class_name, sample_batch, vocabulary)
+from gem_lite.relevancy.pretrain_data import (CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES,
+                                              OBJECT_KINDS, class_id, class_name, eval_prompts, kind_index,
+                                              random_scene, sample_batch, vocabulary)
 from gem_lite.relevancy.pretrain_scenes import render_pool
 from gem_lite.relevancy.tiny_clip import CheckpointMismatchError
 
 # Held-out accuracy bounds for the bundled checkpoint on the first TEST_SCENES of its held-out scenes
-# (316 object crops). Measured on exactly these crops: all 96.2 %, seen 96.1 %, unseen 96.4 %,
-# top-down 97.5 %, views 95.8 %, colour 96.8 %; on the card's 40 scenes: 94.7 % overall. The bounds
-# are the issue's 90 % goal and a few points of slack for the subsets (float differences across CPUs).
+# (323 object crops, 313-way zero-shot, chance 0.3 %). Measured on exactly these crops: all 26.0 %,
+# top-down 23.5 %, views 26.9 %, colour 97.2 %, colour/shade given the kind 97.8 %, blocks and bowls
+# over the 22 block/bowl prompts 85.7 %; on the card's 40 scenes 28.9 % / 96.4 % / 98.2 % / 90.0 %.
+# The object kind is the weak part (18 shapes and 20 holes at 32 px); the colour, which tells a
+# task's distractors apart, is not. Bounds: a few points of slack (float differences across CPUs).
 TEST_SCENES = 12
-MIN_ACCURACY = {"all": 0.90, "seen_colours": 0.88, "unseen_colours": 0.88, "top_down": 0.88,
-                "views": 0.88, "colour_only": 0.92}
+MIN_ACCURACY = {"all": 0.20, "top_down": 0.18, "views": 0.20, "colour_only": 0.92, "label_in_kind": 0.92,
+                "block_bowl": 0.80}
 
 
 def test_tokenizer_is_registered_with_context_16():
@@ -86,12 +89,62 @@ def test_checkpoint_config_mismatch_names_both(tmp_path):
 
 
 def test_classes_and_vocabulary_are_data_driven():
-    assert N_CLASSES == len(COLOR_NAMES) * len(OBJECT_KINDS) == 22
-    assert all(class_name(class_id(c, k.name)) == (c, k.name) for c in COLOR_NAMES for k in OBJECT_KINDS)
+    assert N_CLASSES == sum(len(k.labels) for k in OBJECT_KINDS) == len(CLASSES)
+    assert all(class_name(class_id(*class_name(k))) == class_name(k) for k in range(N_CLASSES))
     assert class_name(EMPTY_CLASS) == ("", "table")
+    prompts = eval_prompts()
+    assert len(set(prompts)) == N_CLASSES  # every class has its own zero-shot prompt
+    assert "the lightest brown block" in prompts and "the red mug handle" in prompts and "the star hole" in prompts
     vocab = set(vocabulary())
-    assert set(COLOR_NAMES) <= vocab and {k.name for k in OBJECT_KINDS} | {k.plural for k in OBJECT_KINDS} <= vocab
-    assert len(tiny_clip.tokenizer()(vocabulary())[0]) == 16  # every word fits the context
+    kind_words = {w for k in OBJECT_KINDS for w in tiny_clip.words(k.name)}
+    # "stand tile" and "hanoi side" are internal names: captions call them "... brown block" / "... side"
+    assert set(COLOR_NAMES) <= vocab and kind_words - {"hanoi", "tile"} <= vocab
+    tok = tiny_clip.tokenizer()
+    assert all((tok([p])[0] > 0).sum() < 16 for p in prompts)  # no prompt is cut by the 16-token context
+
+
+def test_every_kind_is_rendered_with_its_labels():
+    """The scene sampler reaches every whole kind and label, and the mug handle part comes with its mugs."""
+    seen = {(OBJECT_KINDS[o.kind].name, o.colour) for i in range(400) for o in random_scene(np.random.default_rng([0, i]))}
+    whole = {(k.name, c) for k in OBJECT_KINDS if k.builder is not None for c in k.labels}
+    assert len(seen & whole) / len(whole) > 0.95 and {k for k, _ in seen} == {k.name for k in OBJECT_KINDS
+                                                                              if k.builder is not None}
+    pool = render_pool(3, seed=11, progress=False)
+    kinds = {OBJECT_KINDS[CLASS_KIND[k]].name for k in pool.classes if k != EMPTY_CLASS}
+    if "mug" in kinds:
+        assert "mug handle" in kinds
+
+
+def test_handle_part_mask_is_the_side_beyond_the_radius():
+    from gem_lite.relevancy.pretrain_scenes import Label, label_masks
+
+    seg = np.full((4, 6), -1)
+    seg[1:3, 0:6] = 7
+    xy = np.stack(np.meshgrid(np.arange(6) * 0.01, np.zeros(4)), -1)  # column c is at x = c cm
+    (whole, k0), (part, k1) = label_masks(seg, xy, [Label((7,), 0, (0.0, 0.0, 0.0)),
+                                                    Label((7,), 1, (0.0, 0.0, 0.0), part_min_x=0.025)])
+    assert (k0, k1) == (0, 1) and whole.sum() == 12 and part.sum() == 6 and part[1:3, 3:].all()
+    (turned, _), = label_masks(seg, xy, [Label((7,), 1, (0.05, 0.0, np.pi), part_min_x=0.025)])
+    assert turned[:, :3].sum() == 6 and not turned[:, 3:].any()  # yaw pi: the handle points to -x
+
+
+def test_every_task_instruction_word_is_in_the_vocabulary(env):
+    """Every word of every registered task variant's instructions (2 test seeds each) is a training
+    caption word and a known word of the bundled checkpoint, so the relevancy code never warns."""
+    from gem_lite.sim import task_names
+    from gem_lite.sim.seeds import split_seeds
+
+    vocab = set(vocabulary())
+    known = load_backend("tiny-sim", "cpu").known_words
+    unknown = {}
+    for name in task_names():
+        for seed in split_seeds("test", 2):
+            env.reset(name, seed, "test")
+            for goal in env.task.goals:
+                missing = set(tiny_clip.words(goal.instruction)) - (vocab & known)
+                if missing:
+                    unknown[goal.instruction] = sorted(missing)
+    assert not unknown, unknown
 
 
 def test_clip_loss_prefers_aligned_pairs_and_handles_duplicates():
@@ -106,13 +159,42 @@ def test_clip_loss_prefers_aligned_pairs_and_handles_duplicates():
     assert pretrain.clip_loss(t, t, dup, torch.tensor(50.0)) == pytest.approx(np.log(2), abs=1e-3)
 
 
+def _soft_clip_loss(logits: torch.Tensor, positive: torch.Tensor) -> torch.Tensor:
+    """Reference: mean of the two cross-entropies against row-normalised positives (image i x text j)."""
+    def ce(lg, pos):
+        return -(pos / pos.sum(1, keepdim=True) * torch.log_softmax(lg, 1)).sum(1).mean()
+    return (ce(logits, positive) + ce(logits.T, positive.T)) / 2
+
+
+def test_kind_only_captions_are_positives_for_every_class_of_the_kind():
+    """Caption 0 "the pentagon" (kind only) of a red pentagon is also right for image 1, a blue
+    pentagon, but caption 1 "a blue pentagon" is not right for image 0, and neither is anything for
+    image 2, a block."""
+    classes = torch.tensor([class_id("red", "pentagon"), class_id("blue", "pentagon"), class_id("red", "block")])
+    assert CLASS_KIND[classes[0]] == CLASS_KIND[classes[1]] == kind_index("pentagon") != CLASS_KIND[classes[2]]
+    g = torch.Generator().manual_seed(1)
+    img, txt = (torch.nn.functional.normalize(torch.randn(3, 8, generator=g), dim=-1) for _ in range(2))
+    scale = torch.tensor(20.0)
+    logits = scale * img @ txt.T
+    shared = pretrain.clip_loss(img, txt, classes, scale, torch.tensor([True, False, False]))
+    expected = torch.tensor([[1.0, 0, 0], [1, 1, 0], [0, 0, 1]])
+    assert shared == pytest.approx(float(_soft_clip_loss(logits, expected)), abs=1e-5)
+    strict = pretrain.clip_loss(img, txt, classes, scale, torch.zeros(3, dtype=torch.bool))
+    assert strict == pytest.approx(float(_soft_clip_loss(logits, torch.eye(3))), abs=1e-5)
+    assert strict == pytest.approx(float(pretrain.clip_loss(img, txt, classes, scale)), abs=1e-7)
+
+
 def test_sample_batch_is_seeded_and_shaped():
     pool = render_pool(2, seed=7, progress=False)
     assert set(np.unique(pool.source)) == {0, 1, 2, 3}  # top-down and the three views
     a = sample_batch(pool, np.random.default_rng(0), 16, 64, (0.5,) * 3, (0.25,) * 3)
     b = sample_batch(pool, np.random.default_rng(0), 16, 64, (0.5,) * 3, (0.25,) * 3)
     assert a[0].shape == (16, 3, 64, 64) and torch.equal(a[0], b[0]) and a[1] == b[1]
-    assert all(c.split()[-1] in vocabulary() for c in a[1])
+    assert all(set(tiny_clip.words(c)) <= set(vocabulary()) for c in a[1])
+    assert a[3].shape == (16,) and a[3].dtype == torch.bool
+    # a kind-only caption names no colour or shade (else it would be a positive for the wrong class)
+    assert all(not set(tiny_clip.words(c)) & (set(COLOR_NAMES) | {"lightest", "darkest", "lighter", "darker"})
+               for only, c in zip(a[3].tolist(), a[1]) if only)
 
 
 def test_pretrain_smoke_writes_checkpoint_and_card(tmp_path):

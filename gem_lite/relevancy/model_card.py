@@ -8,8 +8,9 @@ import hashlib
 from pathlib import Path
 
 from ..io import atomic_write_bytes
+from ..sim.shapes import SHAPE_NAMES
 from .tiny_clip import model_config
-from .pretrain_data import COLOR_NAMES, OBJECT_KINDS, TEMPLATES, UNSEEN_COLORS, vocabulary
+from .pretrain_data import COLOR_NAMES, N_CLASSES, OBJECT_KINDS, UNSEEN_COLORS, eval_prompts, vocabulary
 
 
 def card_path(checkpoint: str | Path) -> Path:
@@ -20,6 +21,16 @@ def card_path(checkpoint: str | Path) -> Path:
 
 def _pct(x: float) -> str:
     return "n/a" if x != x else f"{100 * x:.1f} %"
+
+
+def _kind_rows(m: dict, e: dict) -> str:
+    """One markdown table row per object kind: labels, held-out crops, accuracy (both crop modes)."""
+    rows = []
+    for kind in OBJECT_KINDS:
+        labels = "11 colours" if kind.labels == tuple(COLOR_NAMES) else ", ".join(repr(x) for x in kind.labels)
+        key = "kind/" + kind.name
+        rows.append(f"| {kind.name} | {labels} | {m.get('n_kind/' + kind.name, 0)} | {_pct(m[key])} | {_pct(e[key])} |")
+    return "\n".join(rows)
 
 
 def render_card(meta: dict, checkpoint: Path) -> str:
@@ -34,18 +45,25 @@ def render_card(meta: dict, checkpoint: Path) -> str:
     load = ", ".join(f"{x:.1f}" for x in meta["load_average"])
     early = (" **Stopped early by the --minutes cap**: fewer steps than configured."
              if meta.get("stopped_early") else "")
-    rows = "\n".join(f"| {name} | {_pct(m[key])} | {_pct(e[key])} |" for name, key in [
-        ("all colour x object captions", "all"), ("seen colours (TRAIN_COLORS)", "seen_colours"),
+    rows = "\n".join(f"| {name} | {_pct(m.get(key, float('nan')))} | {_pct(e.get(key, float('nan')))} |" for name, key in [
+        ("all classes", "all"), ("seen colours (TRAIN_COLORS)", "seen_colours"),
         (f"unseen colours ({', '.join(UNSEEN_COLORS)})", "unseen_colours"), ("top-down map", "top_down"),
         ("camera views (front, left, right)", "views"), ("colour right (object ignored)", "colour_only"),
-        ("object right (colour ignored)", "kind_only")])
+        ("object kind right (colour ignored)", "kind_only"),
+        ("colour / shade right, the kind given (prompts of its own kind only)", "label_in_kind"),
+        ("blocks and bowls, 22 block/bowl prompts only (the previous checkpoint's whole task)", "block_bowl")])
+    shapes = [k.name for k in OBJECT_KINDS if k.name in SHAPE_NAMES]
+    holes = [k.name for k in OBJECT_KINDS if k.name.endswith(" hole")]
+    kinds = ", ".join(k.name for k in OBJECT_KINDS if k.name not in shapes + holes)
+    kinds += f"; {len(shapes)} kitting shapes ({', '.join(shapes)}); {len(holes)} kit holes"
+    n_classes = m.get("n_classes", N_CLASSES)
     return f"""# Model card: tiny-sim (`{checkpoint.name}`)
 
 **Not CLIP.** A CLIP-*architecture* model (open_clip's own `CLIP` class and `SimpleTokenizer`,
 config `gem_lite/relevancy/model_configs/tiny-sim.json`) trained **from scratch** by
 `gem-lite clip-pretrain` on crops of the kit's own pybullet renders. It knows
-{len(COLOR_NAMES)} colour words and {len(OBJECT_KINDS)} object kinds ({', '.join(k.name for k in OBJECT_KINDS)}),
-nothing else. It exists so that the relevancy pipeline runs offline; with network access, switch the
+{len(COLOR_NAMES)} colour words, the stands' brown shades and {len(OBJECT_KINDS)} object kinds of the registered
+tasks ({kinds}): {n_classes} classes, nothing else. It exists so that the relevancy pipeline runs offline; with network access, switch the
 backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
 
 ## Model
@@ -56,14 +74,21 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
 - Input normalisation: OpenAI CLIP mean/std; any crop is squashed to {px} x {px} (bilinear, antialiased).
 
 ## Training recipe
-- Data: {cfg['n_scenes']} random scenes (seed {cfg['seed']}) of 4-10 objects in all 11 benchmark colours
-  (blocks sometimes resting in bowls), rendered by `gem_lite.sim` from the three RealSense views
-  (240 x 320) and fused top-down (320 x 160), UR5 arm in view; {meta['n_train_contexts']} object/table
-  context windows from all four sources. Each step cuts a fresh jittered square crop per sample
-  (0.7-2.6 x the object's extent, or the extractor's p = 32 top-down / 24 in the views), random
-  flips and 90-degree turns, and draws a caption from {len(TEMPLATES)} templates
-  ("a {{c}} {{o}}", "the {{c}} {{o}}s", "pick up the {{c}} {{o}}", ...); 8 % bare-table crops ("the table").
-- Loss: symmetric multi-positive InfoNCE (same-class captions are all positives), learnt temperature.
+- Data: {cfg['n_scenes']} random scenes (seed {cfg['seed']}) of 4-10 objects of the kinds of
+  `pretrain_data.OBJECT_KINDS` (drawn by weight: blocks and bowls 2, the 18 kitting shapes 0.3 each,
+  the 20 kit holes 0.1 each, every other kind 1) in all 11 benchmark colours (stand tiles in their
+  fixed brown shades, kit holes dark grey on a brown plate piece, blocks sometimes resting in bowls),
+  built by `pretrain_objects` from the tasks' own asset functions and rendered by `gem_lite.sim`
+  from the three RealSense views (240 x 320) and fused top-down (320 x 160), UR5 arm in view;
+  {meta['n_train_contexts']} object/part/table context windows from all four sources (a mug's handle
+  is its own part context: the mug pixels beyond its 3 cm radius along the handle's axis). Each step
+  draws a kind by weight, then a class, cuts a fresh jittered square crop per sample (0.7-2.6 x the
+  object's extent, or the extractor's p = 32 top-down / 24 in the views), random flips and 90-degree
+  turns, and draws a caption from that kind's templates ("a {{c}} {{o}}", "the handle of the {{c}} mug",
+  "put the block on the {{c}} block", "pack the {{o}}", ...); 8 % bare-table crops ("the table").
+- Loss: symmetric multi-positive InfoNCE (same-class captions are all positives; a caption that
+  names the kind but no colour, e.g. "the pentagon", is a positive for every class of its kind),
+  learnt temperature.
 - Optimiser: AdamW lr {cfg['lr']}, betas {tuple(cfg['betas'])}, weight decay {cfg['weight_decay']} on weight
   matrices only, {cfg['warmup']} warm-up steps then cosine to 0; batch {cfg['batch_size']};
   {meta['steps_done']} of {cfg['steps']} steps.{early}
@@ -77,9 +102,9 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
   CPUs, thread counts and torch builds, so re-check the numbers below after retraining.
 
 ## Measured accuracy (held-out scenes)
-Zero-shot top-1 over all {len(COLOR_NAMES) * len(OBJECT_KINDS)} captions "a {{colour}} {{object}}" on
-{m['n']} object crops from {cfg['n_eval_scenes']} scenes never used in training (chance
-{100 / (len(COLOR_NAMES) * len(OBJECT_KINDS)):.1f} %). "training-like crops": jittered object-relative or
+Zero-shot top-1 over all {n_classes} class prompts ("{eval_prompts()[0]}", "the lightest brown block",
+"the pentagon hole", "the red mug handle", ...) on {m['n']} object crops from {cfg['n_eval_scenes']} scenes
+never used in training (chance {100 / n_classes:.1f} %). "training-like crops": jittered object-relative or
 fixed-p crops as in training; "extractor crops": fixed p = 32 (top-down) / 24 (views) within a
 quarter crop of the object centre, as the relevancy extractor's best crop sees it.
 
@@ -87,14 +112,28 @@ quarter crop of the object centre, as the relevancy extractor's best crop sees i
 |---|---|---|
 {rows}
 
+Per object kind (held-out crops of that kind; {n_classes}-way, so a miss may be the right object in
+the wrong colour):
+
+| kind | labels | crops | training-like crops | extractor crops |
+|---|---|---|---|---|
+{_kind_rows(m, e)}
+
 Per colour (training-like crops): {colours}. Weakest: {weakest}.
 "Unseen colours" are unseen by the robot demos only: tiny-sim is trained on all 11 colours, like
 internet CLIP knows colours the demos never show.
 
 ## What it cannot do
 - **Unknown words.** Its vocabulary is {len(vocabulary())} words: {', '.join(vocabulary())}.
-  Any other word ("banana", "mug", "left") maps to untrained embedding rows, and the relevancy map
-  for it is meaningless. `ClipBackend.unknown_words(text)` lists such words; the relevancy code warns.
+  Any other word ("banana", "hammer", "then") maps to untrained embedding rows, and the relevancy
+  map for it is meaningless. Some known words are not *grounded*: the spatial words of align-rope
+  ("front", "back", "left", "right", "tip", "corner") and of kit holes ("top", "bottom") appear in
+  captions, but crops are turned and flipped at random, so they cannot mean a direction. `ClipBackend.unknown_words(text)` lists such words; the relevancy code warns.
+- **Telling its {len(OBJECT_KINDS)} object kinds apart.** From a 32 px crop the kind is right only
+  {_pct(m['kind_only'])} of the time: similar footprints (a block, the square shape, a stand tile, a
+  box seen from above; the 18 shapes and 20 holes) are confused. Within a task's scene, where the
+  distractors are mostly the same kind in other colours, the colour or shade is right
+  {_pct(m.get('label_in_kind', float('nan')))} of the time (the kind given).
 - **Long or spatial sentences.** Context is 16 BPE tokens (longer text is truncated). It was
   trained on short object phrases; relations ("the block left of the bowl"), counts and negation
   are not understood.

@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 from ..config import ASSETS_DIR, resolve_device
 from . import tiny_clip
 from .backends import OPENAI_MEAN, OPENAI_STD
-from .pretrain_data import (CLASS_COLOUR, CLASS_KIND, COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES,
+from .pretrain_data import (CLASS_COLOUR, CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES,
                             UNSEEN_COLORS, ContextPool, CropConfig, eval_crops, eval_prompts, sample_batch,
                             vocabulary)
 
@@ -40,21 +40,22 @@ class PretrainConfig:
     seed: scenes, crops, init and batch order. steps, batch_size: optimiser steps and crops per step.
     lr, warmup, weight_decay, betas: AdamW (decay on weight matrices only, never on the token
     table, so untouched token rows stay at their seeded init and need not be stored).
-    n_scenes, n_eval_scenes: rendered training / held-out scenes. threads: torch CPU threads.
+    n_scenes, n_eval_scenes: rendered training / held-out scenes. threads: torch CPU threads (1: on
+    the shared 2-core machine a second thread made steps 3-4x slower, waiting on the busy core).
     table_seed: seed of the token table rows (see ``tiny_clip.base_token_table``).
     max_minutes: optional wall-clock safety cap; if hit, training stops early and the card says so.
     """
 
     seed: int = 0
-    steps: int = 1000
+    steps: int = 500
     batch_size: int = 128
     lr: float = 2e-3
     warmup: int = 80
     weight_decay: float = 0.05
     betas: tuple[float, float] = (0.9, 0.98)
-    n_scenes: int = 300
+    n_scenes: int = 200
     n_eval_scenes: int = 40
-    threads: int = 2
+    threads: int = 1
     table_seed: int = 0
     max_minutes: float | None = None
 
@@ -155,7 +156,8 @@ def evaluate(backend, pool: ContextPool, seed: int = 0, crop_cfg: CropConfig = C
     crops, truth = eval_crops(pool, seed, crop_cfg)
     source = np.asarray([pool.source[i] for i in range(len(pool)) if pool.classes[i] != EMPTY_CLASS])
     text = backend.encode_text(eval_prompts())                        # (K, D)
-    pred = (backend.encode_images(crops) @ text.T).argmax(1).numpy()  # (N,)
+    emb_images = backend.encode_images(crops)                         # (N, D)
+    pred = (emb_images @ text.T).argmax(1).numpy()                    # (N,)
     ok = pred == truth
     colour_t, colour_p = CLASS_COLOUR[truth], CLASS_COLOUR[pred]
     kind_t, kind_p = CLASS_KIND[truth], CLASS_KIND[pred]
@@ -170,6 +172,7 @@ def evaluate(backend, pool: ContextPool, seed: int = 0, crop_cfg: CropConfig = C
            "top_down": acc(source == 0), "views": acc(source > 0),
            "colour_only": float((colour_t == colour_p)[coloured].mean()) if coloured.any() else float("nan"),
            "kind_only": float((kind_t == kind_p).mean())}
+    out.update(_within_group(emb_images, text, truth))
     for s, name in enumerate(SOURCES):
         out[f"source/{name}"] = acc(source == s)
     for c, name in enumerate(COLOR_NAMES):
@@ -178,6 +181,27 @@ def evaluate(backend, pool: ContextPool, seed: int = 0, crop_cfg: CropConfig = C
         out[f"kind/{kind.name}"] = acc(kind_t == k)
         out[f"n_kind/{kind.name}"] = int((kind_t == k).sum())
     return out
+
+
+BLOCK_BOWL_CLASSES = tuple(k for k, (_, kind) in enumerate(CLASSES) if OBJECT_KINDS[kind].name in ("block", "bowl"))
+"""The 22 classes of put-block-in-bowl: the previous checkpoint's whole task, kept as a regression metric."""
+
+
+def _within_group(images, text, truth: np.ndarray) -> dict:
+    """Accuracies with fewer prompts, as a task's scene poses the question.
+
+    images (N, D), text (K, D) embeddings; truth (N,) classes. "block_bowl": block and bowl crops
+    against only the 22 block/bowl prompts (comparable with the 2-kind checkpoint); "label_in_kind":
+    every crop against the prompts of its own kind only (which colour or shade, the kind given:
+    a task's distractors are mostly the same object in other colours).
+    """
+    scores = (images @ text.T).numpy()                                # (N, K)
+    bb = np.asarray(BLOCK_BOWL_CLASSES)
+    sel = np.isin(truth, bb)
+    block_bowl = float((bb[scores[sel][:, bb].argmax(1)] == truth[sel]).mean()) if sel.any() else float("nan")
+    same_kind = CLASS_KIND[:N_CLASSES][None, :] == CLASS_KIND[truth][:, None]   # (N, K)
+    label_in_kind = float((np.where(same_kind, scores, -np.inf).argmax(1) == truth).mean())
+    return {"block_bowl": block_bowl, "label_in_kind": label_in_kind}
 
 
 EXTRACTOR_CROPS = CropConfig(p_fixed=1.0, jitter=0.25)
@@ -236,7 +260,7 @@ def _cli(args) -> int:
 def add_cli(subparsers) -> None:
     """Register ``clip-pretrain`` on an argparse subparsers object (the lead wires it into gem-lite)."""
     d = PretrainConfig()
-    p = subparsers.add_parser("clip-pretrain", help="retrain the bundled tiny-sim CLIP from a seed (CPU, ~30 min)",
+    p = subparsers.add_parser("clip-pretrain", help="retrain the bundled tiny-sim CLIP from a seed (CPU, ~13 min)",
                               description="Retrain tiny-sim from scratch on the kit's own renders (CPU); writes "
                                           "the fp16 checkpoint and its model card atomically.")
     p.add_argument("--seed", type=int, default=None, help=f"seed of scenes, init and batches (default {d.seed})")

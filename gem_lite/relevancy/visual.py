@@ -37,13 +37,17 @@ from gem_lite.io import atomic_save_npz, atomic_write_json
 from .textual import PatchEmbeddings, _to_numpy, patch_scores
 from .patches import unpatchify
 
-RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.9992}
-"""tau per backend name (Eq. 2). tiny-sim (bundled 32 px checkpoint), against the 14 keys "{colour}
-{block|bowl}" of the train colours: every paraphrase ("the red block", "a red bowl", "the red
-blocks") scores >= 0.99927 with its own key; the closest wrong phrases score "red" 0.9990,
-"a red" 0.9985, "blue box" 0.9971, "brown box" 0.9970, "red ring" 0.988, unseen colours <= 0.62.
-The margin is thin: tiny-sim's text tower mostly encodes the colour word (its vocabulary is 29
-words), so recalibrate after retraining. Other models: DEFAULT_RETRIEVAL_THRESHOLD until calibrated."""
+RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.983}
+"""tau per backend name (Eq. 2). tiny-sim (bundled 32 px checkpoint, 313 classes), against the 42
+keys "{colour} {block|bowl|ring|mug|box|square}" of the train colours: every paraphrase ("the red
+block", "a red bowl", "the red boxes") retrieves its own key with cosine >= 0.9891 (>= 0.9924 with
+the 14 block/bowl keys alone); the closest wrong phrases score "a red" 0.9735, "red" 0.9720, "red
+pentagon" 0.9689, "the red mug handle" 0.938 (-> red mug), "red pile" 0.921, "middle brown block"
+0.911 (-> brown block), unseen colours <= 0.67. tau sits midway: margins 0.006-0.009 above, 0.0095
+below (the previous 2-kind checkpoint had 0.9992 with margins of 0.0001-0.0002). "red and blue
+block" scores 0.9977 with "red block" and is retrieved: it names red blocks (packing-boxes-pairs).
+tiny-sim's text tower still leans on the colour word, so recalibrate after retraining. Other
+models: DEFAULT_RETRIEVAL_THRESHOLD until calibrated."""
 DEFAULT_RETRIEVAL_THRESHOLD = 0.95
 
 
