@@ -240,6 +240,26 @@ def test_action_map_loss_bins_full_resolution_labels_to_native_cells(B):
     assert float(action_map_loss(hit, far, bins, s)) == pytest.approx(50, abs=1e-3)
 
 
+def test_action_map_loss_gradient_has_no_denormals():
+    """Sharp maps: the softmax tails underflow; the gradient reaching the network must hold exact
+    zeros there (denormals made the backward 30-40x slower on worker threads), and keep every
+    entry that matters."""
+    logits = torch.zeros(2, 4, 8, 8)
+    logits[:, :, :4] = -85.0  # exp(-85) = 1.2e-37: tail probabilities near the denormal range
+    logits[:, :, 4:] = -95.0  # exp(-95): denormal tail probabilities
+    logits[0, 1, 2, 3] = logits[1, 2, 5, 5] = 0.0
+    uv, bins = torch.tensor([[4, 6], [10, 10]]), torch.tensor([1, 2])
+    plain = logits.clone().requires_grad_(True)
+    torch.nn.functional.cross_entropy(plain.reshape(2, -1), torch.tensor([1 * 64 + 2 * 8 + 3, 2 * 64 + 5 * 8 + 5])).backward()
+    assert ((plain.grad != 0) & (plain.grad.abs() < torch.finfo(torch.float32).tiny)).any()  # the plain loss has them
+    flushed = logits.clone().requires_grad_(True)
+    action_map_loss(flushed, uv, bins, 2).backward()
+    g = flushed.grad
+    assert not ((g != 0) & (g.abs() < torch.finfo(torch.float32).tiny)).any()
+    keep = plain.grad.abs() >= 1e-30
+    assert torch.equal(g[keep], plain.grad[keep]) and (g[~keep] == 0).all()
+
+
 def test_native_label_cell_matches_the_upsampled_argmax():
     # The label binning and the inference upsampling agree: the upsampled one-hot cell has its
     # argmax on a pixel the loss bins back to the same cell, including the border cells.

@@ -57,9 +57,12 @@ def action_map_loss(logits: torch.Tensor, target_uv: torch.Tensor, target_bin: t
     on the native map instead of the upsampled one skips the upsampling and an s^2 times larger
     softmax; inference keeps ``forward`` (upsampled) for the sub-cell argmax.
 
-    Trainer note: call ``torch.set_flush_denormal(True)`` once. When the maps sharpen, the softmax
-    tails underflow to denormal floats and the correlation backward became 30-40x slower here
-    (measured on random large logits: 0.25 s -> 9 s per correlation at batch 8).
+    Denormals: when the maps sharpen, the softmax tails underflow to denormal floats and the
+    correlation backward became 30-40x slower (measured on random large logits: 0.25 s -> 9 s per
+    correlation at batch 8). ``torch.set_flush_denormal(True)`` (the trainer calls it) only sets the
+    calling thread's flag, not torch's worker threads: with 2 threads a step still slowed from 0.6
+    to 1.5 s. So the gradient that enters the network is flushed here: entries below
+    ``TINY_GRADIENT`` (no effect on any update) become exact zeros.
     """
     if logits.dim() != 4:
         raise ValueError(f"logits must be (B, n, h, w) native maps, got {tuple(logits.shape)}")
@@ -72,7 +75,18 @@ def action_map_loss(logits: torch.Tensor, target_uv: torch.Tensor, target_bin: t
         raise ValueError(f"target_uv {target_uv.tolist()} falls outside the {(h * stride, w * stride)} action grid "
                          f"of these (h, w) = {(h, w)} logits at stride {stride}; pass full-resolution pixels")
     target = action_index(cell[:, 0], cell[:, 1], target_bin.long(), n, (h, w))  # (B,) index into n*h*w
+    if logits.requires_grad:
+        logits.register_hook(flush_tiny)
     return F.cross_entropy(logits.reshape(B, -1), target)
+
+
+TINY_GRADIENT = 1e-30
+"""Gradient entries below this magnitude are set to 0 (float32 denormals start at 1.2e-38)."""
+
+
+def flush_tiny(grad: torch.Tensor) -> torch.Tensor:
+    """``grad`` with entries of magnitude below ``TINY_GRADIENT`` set to exactly 0."""
+    return grad.masked_fill(grad.abs() < TINY_GRADIENT, 0.0)
 
 
 def pick_pose(u: int, v: int, i: int, heightmap: np.ndarray, n: int, grid: Grid = DEFAULT_GRID):
