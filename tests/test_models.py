@@ -243,21 +243,23 @@ def test_action_map_loss_bins_full_resolution_labels_to_native_cells(B):
 def test_action_map_loss_gradient_has_no_denormals():
     """Sharp maps: the softmax tails underflow; the gradient reaching the network must hold exact
     zeros there (denormals made the backward 30-40x slower on worker threads), and keep every
-    entry that matters."""
+    entry that matters. The reference gradient, (softmax - one-hot) / B, is computed in float64."""
     logits = torch.zeros(2, 4, 8, 8)
-    logits[:, :, :4] = -85.0  # exp(-85) = 1.2e-37: tail probabilities near the denormal range
-    logits[:, :, 4:] = -95.0  # exp(-95): denormal tail probabilities
+    logits[:, :, :4] = -85.0  # exp(-85) = 1.2e-37: tail probabilities just above the denormal range
+    logits[:, :, 4:] = -95.0  # exp(-95) = 5.5e-42: denormal in float32
     logits[0, 1, 2, 3] = logits[1, 2, 5, 5] = 0.0
-    uv, bins = torch.tensor([[4, 6], [10, 10]]), torch.tensor([1, 2])
-    plain = logits.clone().requires_grad_(True)
-    torch.nn.functional.cross_entropy(plain.reshape(2, -1), torch.tensor([1 * 64 + 2 * 8 + 3, 2 * 64 + 5 * 8 + 5])).backward()
-    assert ((plain.grad != 0) & (plain.grad.abs() < torch.finfo(torch.float32).tiny)).any()  # the plain loss has them
+    uv, bins = torch.tensor([[4, 6], [10, 10]]), torch.tensor([1, 2])  # cells (2, 3) and (5, 5) at stride 2
+    target = torch.tensor([1 * 64 + 2 * 8 + 3, 2 * 64 + 5 * 8 + 5])
+    flat = logits.double().reshape(2, -1)
+    reference = ((flat.softmax(1) - torch.nn.functional.one_hot(target, flat.shape[1])) / 2).reshape(logits.shape)
+    tiny = torch.finfo(torch.float32).tiny
+    assert ((reference != 0) & (reference.abs() < tiny)).any()  # the scenario has denormal-range entries
     flushed = logits.clone().requires_grad_(True)
     action_map_loss(flushed, uv, bins, 2).backward()
-    g = flushed.grad
-    assert not ((g != 0) & (g.abs() < torch.finfo(torch.float32).tiny)).any()
-    keep = plain.grad.abs() >= 1e-30
-    assert torch.equal(g[keep], plain.grad[keep]) and (g[~keep] == 0).all()
+    g = flushed.grad.double()
+    assert not ((g != 0) & (g.abs() < tiny)).any()
+    keep = reference.abs() >= 1e-30
+    assert torch.allclose(g[keep], reference[keep], rtol=1e-5, atol=0) and (g[~keep] == 0).all()
 
 
 def test_native_label_cell_matches_the_upsampled_argmax():
