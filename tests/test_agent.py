@@ -9,6 +9,7 @@ from gem_lite.cli import main
 from gem_lite.models import Ablation, maps_to_action
 from gem_lite.relevancy.backends import load_backend
 from gem_lite.relevancy.extractor import RelevancyExtractor
+from gem_lite.sim import Environment
 from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect, evaluate
 from gem_lite.training.agent import Agent, load_agent, relevancy_config
@@ -158,3 +159,20 @@ def test_multi_task_training_pools_the_tasks_examples(data, tmp_path):
     agent.check_task(other)
     with pytest.raises(ValueError, match="trained on .*, not on 'packing-shapes'; train one for it"):
         evaluate_checkpoint(tmp_path / "multi.ckpt", "packing-shapes", "test", 1)
+
+
+@pytest.mark.parametrize("task", ["separating-piles-seen-colors", "stack-block-pyramid-seq-seen-colors"])
+def test_gem_trains_and_acts_on_a_push_task_and_a_sequential_task(task, tmp_path):
+    """The training path is task-agnostic: a push task (the action is a push start and end) and a
+    six-step task train from their oracle demos and give an executable action."""
+    collect(task, "train", 1, tmp_path, progress=False)
+    trainer = train(TrainSpec((task,), n_demos=1, n_val=0), tmp_path, tmp_path / "gem.ckpt",
+                    small_config(4), progress=False)
+    assert len(trainer.examples) == len(load_episodes(episode_dir(tmp_path, task, "train"))[0].actions)
+    agent = load_agent(tmp_path / "gem.ckpt")
+    env = Environment()
+    obs, info = env.reset(task, 10001, "test")
+    action = agent(obs, info)
+    _, _, _, info = env.step(action)
+    assert info["failure"] is None or not info["failure"].startswith("unreachable"), info["failure"]
+    env.close()
