@@ -140,3 +140,64 @@ def test_checker_rejects_a_broken_notebook(good, mutate):
 def test_assert_detection_ignores_comments_and_strings():
     assert not _has_assert("# assert x\nprint('assert nothing')\n")
     assert _has_assert("x = 1\nassert x == 1, 'one'\n")
+
+
+# ---- executed notebooks: every figure is an image ---------------------------------------------------
+# The test command runs each notebook here (not through nbmake) so that the executed cells can be
+# read: nbmake reports errors only, and a figure drawn without pyplot shows as a bare
+# "<Figure size 630x440 with 3 Axes>" repr, which is no error.
+DRAWS = re.compile(r"\b(?:plot_\w+|\w+_figure|show_map|plt\.\w+)\(")
+"""A code cell whose source calls a figure function (viz.figures names them plot_* / *_figure)."""
+BARE_REPR = re.compile(r"^<(?:matplotlib\.figure\.)?Figure size [\d.]+x[\d.]+ with \d+ Axes>$")
+CELL_TIMEOUT_S = 180  # per cell: a hung cell fails the run instead of stalling CI
+
+
+def execute(nb: dict, cwd: Path = NOTEBOOK_DIR) -> dict:
+    """Run every cell of a notebook (kernel python3, cwd ``notebooks/``) and return it with outputs."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    node = nbformat.from_dict(copy.deepcopy(nb))
+    NotebookClient(node, timeout=CELL_TIMEOUT_S, kernel_name="python3",
+                   resources={"metadata": {"path": str(cwd)}}).execute()
+    return node
+
+
+def figure_problems(executed: dict) -> list[str]:
+    """Cells of an executed notebook whose figure did not become an ``image/png`` output."""
+    out = []
+    for i, cell in enumerate(c for c in executed["cells"] if c["cell_type"] == "code"):
+        outputs = cell.get("outputs", [])
+        texts = [o.get("data", {}).get("text/plain", "") for o in outputs]
+        bare = [t for t in texts if BARE_REPR.match(t.strip())]
+        if bare:
+            out.append(f"code cell {i} shows {bare[0]!r} instead of the figure")
+        if DRAWS.search(_source(cell)) and not any("image/png" in o.get("data", {}) for o in outputs):
+            out.append(f"code cell {i} draws a figure but has no image/png output")
+    return out
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_runs_and_shows_every_figure(path):
+    assert figure_problems(execute(load(path))) == []
+
+
+def _tiny_notebook(*cells: str) -> dict:
+    import nbformat
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells])
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    return nb
+
+
+def test_figure_check_catches_an_undisplayed_figure(tmp_path):
+    """Mutation control: a Figure built without pyplot shows as its repr, and must be reported;
+    the same figure through ``viz.figures.show`` must not."""
+    drawn_bare = ("from matplotlib.figure import Figure\n"
+                  "def bare_figure():\n    fig = Figure(); fig.add_subplot().plot([0, 1]); return fig\n"
+                  "bare_figure()")
+    executed = execute(_tiny_notebook(drawn_bare), cwd=tmp_path)
+    assert figure_problems(executed), "a bare Figure repr was not reported"
+    silent = execute(_tiny_notebook("from matplotlib.figure import Figure\nfig = Figure()\n"
+                                    "def quiet_figure(): return fig\n_ = quiet_figure()"), cwd=tmp_path)
+    assert figure_problems(silent), "a figure cell without image output was not reported"

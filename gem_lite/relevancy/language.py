@@ -12,14 +12,19 @@ Phrase choices (why not the raw template words):
   model's job, relevancy only has to find the object.
 - Articles and verbs are dropped ("put", "the", "in a"): they carry no location information and
   only dilute the text embedding.
-Unparsable instructions raise ``ValueError`` listing the expected forms; ``parse_instruction(...,
-fallback="sentence")`` instead uses the whole sentence as both phrases (documented escape hatch
-for free-form instructions, e.g. in a notebook with real CLIP).
+Unparsable instructions raise ``ValueError`` listing the expected forms. What a person types goes
+through ``fallback="free-form"``: a sentence no template matches is read by the small grammar of
+``relevancy/sentences.py`` ("place every red cube inside the green bowl" -> "red block", "green
+bowl"). ``fallback="sentence"`` instead uses the whole sentence as both phrases (the escape hatch
+for anything else, e.g. in a notebook with real CLIP). Benchmark code keeps the default "error":
+an instruction of another task must not pass as free-form.
 """
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+
+from .sentences import SentenceError, noun_phrase, parse_sentence
 
 
 @dataclass(frozen=True)
@@ -95,13 +100,15 @@ def parse_instruction(instruction: str, task: str | None = None, fallback: str =
 
     task: restrict matching to this task's template, by registry name with or without its variant
     ("put-block-in-bowl" or "put-block-in-bowl-seen-colors"; None: try every template in order).
-    fallback: "error" raises ValueError when nothing matches; "sentence" returns the whole
-    (normalised) sentence as both phrases.
+    fallback: what happens when no template matches. "error" raises ValueError; "free-form" reads
+    the sentence with ``sentences.parse_sentence`` (task "free-form"; its ``SentenceError``, a
+    ValueError, lists the accepted forms); "sentence" returns the whole (normalised) sentence as
+    both phrases.
     """
     if not isinstance(instruction, str) or not instruction.strip():
         raise ValueError("empty instruction: give a sentence such as 'put the red blocks in a blue bowl'")
-    if fallback not in ("error", "sentence"):
-        raise ValueError(f"fallback must be 'error' or 'sentence', got {fallback!r}")
+    if fallback not in ("error", "free-form", "sentence"):
+        raise ValueError(f"fallback must be 'error', 'free-form' or 'sentence', got {fallback!r}")
     text = normalise_instruction(instruction)
     candidates = [(t, rx) for t, rx in _COMPILED if task is None or task == t.task or task.startswith(t.task + "-")]
     if task is not None and not candidates:
@@ -112,7 +119,15 @@ def parse_instruction(instruction: str, task: str | None = None, fallback: str =
             groups = match.groupdict()  # not stripped: "{loc}{obj}" relies on loc's own space
             pick = _singular(_squash(template.pick.format(**groups)))
             place = _squash(template.place.format(**groups))
+            if fallback == "free-form":  # a person's words in a template's frame: "grey" -> "gray", "cube" -> "block"
+                pick, place = noun_phrase(pick), noun_phrase(place)
             return Goals(pick, place, template.task, text)
+    if fallback == "free-form":
+        try:
+            pick, place = parse_sentence(instruction)
+        except SentenceError as err:
+            raise SentenceError(f"{err}\nor a task's own form:\n{expected_forms()}") from None
+        return Goals(pick, place, "free-form", text)
     if fallback == "sentence":
         return Goals(text, text, "free-form", text)
     forms = expected_forms() if task is None else f"  {task}: {candidates[0][0].form!r}"
