@@ -157,7 +157,7 @@ def execute(nb: dict, cwd: Path = NOTEBOOK_DIR) -> dict:
     import nbformat
     from nbclient import NotebookClient
 
-    node = nbformat.from_dict(copy.deepcopy(nb))
+    node = nbformat.reads(json.dumps(nb), as_version=4)  # joins list-of-lines sources as nbclient expects
     NotebookClient(node, timeout=CELL_TIMEOUT_S, kernel_name="python3",
                    resources={"metadata": {"path": str(cwd)}}).execute()
     return node
@@ -168,8 +168,8 @@ def figure_problems(executed: dict) -> list[str]:
     out = []
     for i, cell in enumerate(c for c in executed["cells"] if c["cell_type"] == "code"):
         outputs = cell.get("outputs", [])
-        texts = [o.get("data", {}).get("text/plain", "") for o in outputs]
-        bare = [t for t in texts if BARE_REPR.match(t.strip())]
+        bare = [o["data"]["text/plain"] for o in outputs if "image/png" not in o.get("data", {"image/png": 0})
+                and BARE_REPR.match(o["data"].get("text/plain", "").strip())]
         if bare:
             out.append(f"code cell {i} shows {bare[0]!r} instead of the figure")
         if DRAWS.search(_source(cell)) and not any("image/png" in o.get("data", {}) for o in outputs):
@@ -191,8 +191,8 @@ def _tiny_notebook(*cells: str) -> dict:
 
 
 def test_figure_check_catches_an_undisplayed_figure(tmp_path):
-    """Mutation control: a Figure built without pyplot shows as its repr, and must be reported;
-    the same figure through ``viz.figures.show`` must not."""
+    """Mutation control: a Figure built without pyplot shows as its repr and must be reported, as
+    must a figure cell with no image; the same figure once the kit's figure module is imported must not."""
     drawn_bare = ("from matplotlib.figure import Figure\n"
                   "def bare_figure():\n    fig = Figure(); fig.add_subplot().plot([0, 1]); return fig\n"
                   "bare_figure()")
@@ -201,3 +201,5 @@ def test_figure_check_catches_an_undisplayed_figure(tmp_path):
     silent = execute(_tiny_notebook("from matplotlib.figure import Figure\nfig = Figure()\n"
                                     "def quiet_figure(): return fig\n_ = quiet_figure()"), cwd=tmp_path)
     assert figure_problems(silent), "a figure cell without image output was not reported"
+    shown = execute(_tiny_notebook("import gem_lite.viz.training_plots\n" + drawn_bare), cwd=tmp_path)
+    assert figure_problems(shown) == [], "a figure of the kit's figure module did not display"

@@ -33,6 +33,25 @@ def to_png(fig: Figure, dpi: int = 80) -> bytes:
     return buf.getvalue()
 
 
+def _display_figures_in_notebooks() -> None:
+    """Let IPython show a returned ``Figure`` as a PNG.
+
+    The figures here are built without pyplot, so the notebook's inline backend is never loaded and
+    never registers that display: a cell ending in such a figure would print only
+    ``<Figure size 630x440 with 3 Axes>``. Outside IPython this does nothing.
+    """
+    try:
+        from IPython import get_ipython
+    except ImportError:
+        return
+    shell = get_ipython()
+    if shell is not None and hasattr(shell, "display_formatter"):
+        shell.display_formatter.formatters["image/png"].for_type(Figure, lambda fig: to_png(fig, dpi=100))
+
+
+_display_figures_in_notebooks()
+
+
 def _colormap(sample_or_map) -> np.ndarray:
     """(H, W, 3) float RGB in [0, 1] of a TopDownSample or of an (H, W, 3) uint8 colormap."""
     if isinstance(sample_or_map, TopDownSample):
