@@ -93,7 +93,7 @@ def test_sentence_without_a_pick_and_place_is_refused_with_the_forms(text):
     with pytest.raises(ValueError) as err:  # SentenceError is a ValueError, as is the empty-input error
         parse_instruction(text, fallback="free-form")
     msg = str(err.value)
-    assert "cannot read" in msg or "empty instruction" in msg
+    assert "cannot parse" in msg or "empty instruction" in msg
     assert "e.g." in msg or "such as" in msg  # every refusal shows an example of what works
 
 

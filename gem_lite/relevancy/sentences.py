@@ -170,7 +170,7 @@ def parse_sentence(text: str) -> tuple[str, str]:
         pick_words, place_part = pick_and["pick"], pick_and["rest"]
         prep = next((p for p in PREPOSITIONS if place_part.startswith(p + " ")), None)
         if prep is None:
-            raise SentenceError(f"cannot read {text!r}: after 'it' comes where it goes "
+            raise SentenceError(f"cannot parse {text!r}: after 'it' comes where it goes "
                                 f"({', '.join(PREPOSITIONS)} ...), e.g. '... and place it in the brown box'")
         place_words = place_part[len(prep) + 1:]
     else:
@@ -179,20 +179,20 @@ def parse_sentence(text: str) -> tuple[str, str]:
             first, rest = "pick up", rest[3:]
         if first not in VERBS and first != "pick up":
             if first in ("pick", "grab", "take", "lift"):
-                raise SentenceError(f"cannot read {text!r}: say where it goes, e.g. 'pick up the red block "
+                raise SentenceError(f"cannot parse {text!r}: say where it goes, e.g. 'pick up the red block "
                                     f"and place it in the blue bowl'.\nAccepted forms:\n{forms()}")
             hint = _suggest(first)
-            raise SentenceError(f"cannot read {text!r}: it should start with a verb such as 'put' or 'place'."
+            raise SentenceError(f"cannot parse {text!r}: it should start with a verb such as 'put' or 'place'."
                                 f"{hint}\nAccepted forms:\n{forms()}")
         split = _split_at_preposition(rest)
         if split is None:
             hints = _suggest(rest)
-            raise SentenceError(f"cannot read {text!r}: say where the object goes with a preposition "
+            raise SentenceError(f"cannot parse {text!r}: say where the object goes with a preposition "
                                 f"({', '.join(PREPOSITIONS)}).{hints}\nAccepted forms:\n{forms()}")
         pick_words, place_words = split
     pick, place = noun_phrase(pick_words), noun_phrase(place_words)
     for role, phrase, words in (("pick", pick, pick_words), ("place", place, place_words)):
         if not phrase or set(phrase.split()) <= _NOT_AN_OBJECT:
-            raise SentenceError(f"cannot read {text!r}: the {role} object is missing (got {words!r}); "
+            raise SentenceError(f"cannot parse {text!r}: the {role} object is missing (got {words!r}); "
                                 f"name it, e.g. 'the red block'.\nAccepted forms:\n{forms()}")
     return pick, place

@@ -100,9 +100,10 @@ class Playground:
         return self._guard(apply)
 
     def set_instruction(self, instruction: str) -> bool:
-        """Parse a whole instruction (the task's template) into the two phrases, then ``set_phrases``."""
+        """Parse a whole instruction into the two phrases, then ``set_phrases``: the task's template
+        or a free-form sentence ("place every red cube inside the green bowl", ``relevancy/sentences.py``)."""
         try:
-            goals = parse_instruction(instruction, self.task)
+            goals = parse_instruction(instruction, self.task, fallback="free-form")
         except ValueError as err:
             self.error = str(err)
             return False
