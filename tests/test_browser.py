@@ -1,5 +1,6 @@
 """Browser smoke test of the playground in a real JupyterLab: open a notebook that shows the app,
-run it, type an instruction into the app and see the relevancy image and the phrases change.
+run it, type two free-form sentences into the app and see the phrases, the relevancy image and
+the status line change each time.
 
 Runs only where Debian's ``chromium`` and ``chromedriver`` (package chromium-driver) are on PATH;
 skipped with the reason otherwise. No browser is ever downloaded, and no Python browser package is
@@ -181,11 +182,15 @@ def image_sources(driver: WebDriver) -> list[str]:
     return driver.js("return Array.from(document.querySelectorAll('img.widget-image')).map(i => i.src);")
 
 
+def status_text(driver: WebDriver) -> str:
+    return driver.js("return Array.from(document.querySelectorAll('.widget-html')).map(e => e.textContent).join(' | ');")
+
+
 def input_values(driver: WebDriver) -> list[str]:
     return driver.js("return Array.from(document.querySelectorAll('.widget-text input')).map(i => i.value);")
 
 
-def test_typing_an_instruction_in_jupyterlab_changes_the_maps(jupyterlab, browser):
+def test_typing_sentences_in_jupyterlab_changes_the_maps_and_status(jupyterlab, browser):
     base, token, tmp = jupyterlab
     browser.get(f"{base}/lab/tree/smoke.ipynb?token={token}&reset")
     try:
@@ -200,10 +205,16 @@ def test_typing_an_instruction_in_jupyterlab_changes_the_maps(jupyterlab, browse
         assert "blue block" in input_values(browser) and "brown bowl" in input_values(browser)
 
         box = wait_for("the instruction box", lambda: browser.find(f'input[placeholder="{PLACEHOLDER}"]'), 30)[0]
-        browser.type(box, "put the red blocks in a purple bowl\ue007")  # \ue007: Enter submits the value
-        wait_for("the phrases to follow the instruction",
-                 lambda: {"red block", "purple bowl"} <= set(input_values(browser)), 180)
-        wait_for("the relevancy image to change", lambda: image_sources(browser)[0] != before[0], 60)
+        # two sentences a person would type, neither in the task's template form
+        for sentence, phrases in (("put the red cube into the purple bowl", {"red block", "purple bowl"}),
+                                  ("place every green block inside the bowl that is yellow",
+                                   {"green block", "yellow bowl"})):
+            shown, status = image_sources(browser)[0], status_text(browser)
+            browser.cmd("POST", f"/element/{box}/clear", {})
+            browser.type(box, sentence + "\ue007")  # \ue007: Enter submits the value
+            wait_for(f"the phrases to follow {sentence!r}", lambda: phrases <= set(input_values(browser)), 180)
+            wait_for("the relevancy image to change", lambda: image_sources(browser)[0] != shown, 60)
+            assert status_text(browser) != status, "the status line did not follow the instruction"
         errors = browser.js("return Array.from(document.querySelectorAll('.widget-html b')).map(b => b.textContent);")
         assert not errors, f"the app reported an error: {errors}"
     except BaseException:
