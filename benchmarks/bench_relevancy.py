@@ -27,10 +27,10 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from gem_lite.relevancy.backends import TINY_SIM_CHECKPOINT, load_backend
+from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.relevancy.tool import argmax_on_target, oracle_database
+from gem_lite.relevancy_report import argmax_on_target, oracle_database
 from gem_lite.sim import TASKS
 from gem_lite.sim.env import Environment
 from gem_lite.sim.seeds import split_seeds
@@ -45,8 +45,8 @@ def load_avg() -> str:
 
 
 def caption_accuracy(backend, n_scenes: int) -> dict:
-    from gem_lite.relevancy.pretrain import EVAL_SCENE_OFFSET, evaluate
-    from gem_lite.relevancy.pretrain_scenes import render_pool
+    from gem_lite.clip.pretrain.train import EVAL_SCENE_OFFSET, evaluate
+    from gem_lite.clip.pretrain.scenes import render_pool
 
     pool = render_pool(n_scenes, seed=0, progress=False, first_scene=EVAL_SCENE_OFFSET)
     return evaluate(backend, pool)

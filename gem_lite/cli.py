@@ -82,7 +82,7 @@ def cmd_train(args) -> None:
 
 
 def cmd_evaluate(args) -> None:
-    from .sim.primitives import Action
+    from .perception.action import Action
     from .training.run import evaluate_checkpoint
     from .viz.replay import replay_html
 
@@ -107,7 +107,8 @@ def cmd_quickstart(args) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .relevancy import pretrain, tool
+    from . import relevancy_report as tool
+    from .clip.pretrain import train as pretrain
     from .sim.tasks import task_names
 
     parser = argparse.ArgumentParser(prog="gem-lite", description="GEM teaching kit: simulate, relevancy, train, evaluate.")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .io import atomic_write_json
-from .sim.primitives import Action
+from .perception.action import Action
 from .sim.rollout import collect
 from .training.run import TrainSpec, evaluate_checkpoint, train
 from .training.trainer import TrainConfig

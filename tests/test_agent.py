@@ -7,7 +7,7 @@ import torch
 
 from gem_lite.cli import main
 from gem_lite.models import Ablation, maps_to_action
-from gem_lite.relevancy.backends import load_backend
+from gem_lite.clip.backends import load_backend
 from gem_lite.relevancy.extractor import RelevancyExtractor
 from gem_lite.sim import Environment
 from gem_lite.sim.dataset import episode_dir, load_episodes

@@ -60,7 +60,7 @@ def test_augmentation_keeps_labels_on_the_same_object(episode):
 
 
 def test_examples_and_batches_from_demonstrations(episode):
-    from gem_lite.relevancy.backends import load_backend
+    from gem_lite.clip.backends import load_backend
     from gem_lite.relevancy.extractor import RelevancyExtractor
     from gem_lite.training.data import examples_from_episodes, make_batch
 

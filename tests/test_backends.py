@@ -14,8 +14,8 @@ import open_clip
 import pytest
 import torch
 
-from gem_lite.relevancy import backends
-from gem_lite.relevancy.backends import BACKENDS, BackendUnavailableError, load_backend
+from gem_lite.clip import backends
+from gem_lite.clip.backends import BACKENDS, BackendUnavailableError, load_backend
 
 
 @pytest.fixture

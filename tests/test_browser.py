@@ -40,7 +40,7 @@ pytestmark = pytest.mark.skipif(
 
 NOTEBOOK_CELLS = [
     "import torch\n"
-    "from gem_lite.relevancy.backends import load_backend\n"
+    "from gem_lite.clip.backends import load_backend\n"
     "from gem_lite.relevancy.extractor import RelevancyExtractor\n"
     "from gem_lite.training.agent import Agent\n"
     "from gem_lite.training.policies import make_policy\n"

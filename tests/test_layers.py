@@ -4,7 +4,7 @@ from pathlib import Path
 
 import gem_lite
 
-ORDER = ["perception", "sim", "relevancy", "models", "training", "viz"]
+ORDER = ["perception", "sim", "clip", "relevancy", "models", "training", "viz"]
 ROOT = Path(gem_lite.__file__).parent
 
 

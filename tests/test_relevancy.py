@@ -243,7 +243,7 @@ def test_database_from_stored_episodes_keeps_each_event_crop(obs):
     from types import SimpleNamespace
 
     from gem_lite.relevancy.visual import database_from_episodes
-    from gem_lite.sim.primitives import Action, Pose
+    from gem_lite.perception.action import Action, Pose
 
     grid = obs.top_down.grid
     (_, red_xy, _), (_, blue_xy, _) = SQUARES[:2]
@@ -285,7 +285,7 @@ def test_database_round_trips_and_refuses_another_backend(obs, tmp_path):
 
 # ---------------------------------------------------------------- with the bundled tiny-sim --------
 def _tiny_sim():
-    from gem_lite.relevancy.backends import TINY_SIM_CHECKPOINT, load_backend
+    from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
 
     if not TINY_SIM_CHECKPOINT.exists():
         pytest.skip(f"no tiny-sim checkpoint at {TINY_SIM_CHECKPOINT} (run `gem-lite clip-pretrain`)")
@@ -322,7 +322,7 @@ def test_tiny_sim_fused_multiview_argmax_on_named_object(env):
     """Goal >= 85 % of (scene, phrase) maps; asserted at 75 % (20 maps: +-9 points of binomial noise)."""
     backend = _tiny_sim()
     from gem_lite.relevancy.language import parse_instruction
-    from gem_lite.relevancy.tool import argmax_on_target
+    from gem_lite.relevancy_report import argmax_on_target
     from gem_lite.sim.seeds import split_seeds
 
     ex = RelevancyExtractor(backend, RelevancyConfig())

@@ -4,7 +4,8 @@ import pybullet as p
 import pytest
 from helpers import color_name
 
-from gem_lite.sim import Action, Environment, Pose, make_task, task_names
+from gem_lite.perception.action import Action, Pose
+from gem_lite.sim import Environment, make_task, task_names
 from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS
 from gem_lite.sim.env import SceneError
 from gem_lite.sim.oracle import oracle_action

@@ -7,7 +7,8 @@ from helpers import color_name
 
 from gem_lite.perception.geometry import wrap_angle
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.sim import Action, EnvConfig, Environment, Pose, SceneError, oracle_action
+from gem_lite.perception.action import Action, Pose
+from gem_lite.sim import EnvConfig, Environment, SceneError, oracle_action
 from gem_lite.sim.assets import MUG_HEIGHT, MUG_RADIUS, MUG_WALL
 from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS
 from gem_lite.sim.tasks.packing_boxes_pairs import MARGIN, MIN_DIM, kd_split

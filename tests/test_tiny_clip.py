@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-from gem_lite.relevancy import pretrain, tiny_clip
-from gem_lite.relevancy.backends import TINY_SIM_CHECKPOINT, load_backend
-from gem_lite.relevancy.pretrain_data import (CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES,
-                                              OBJECT_KINDS, class_id, class_name, eval_prompts, kind_index,
-                                              random_scene, sample_batch, vocabulary)
-from gem_lite.relevancy.pretrain_scenes import render_pool
-from gem_lite.relevancy.tiny_clip import CheckpointMismatchError
+from gem_lite.clip import tiny_clip
+from gem_lite.clip.pretrain import train as pretrain
+from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
+from gem_lite.clip.pretrain.data import (CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES,
+                                         OBJECT_KINDS, class_id, class_name, eval_prompts, kind_index,
+                                         random_scene, sample_batch, vocabulary)
+from gem_lite.clip.pretrain.scenes import render_pool
+from gem_lite.clip.tiny_clip import CheckpointMismatchError
 
 # Held-out accuracy bounds for the bundled checkpoint on the first TEST_SCENES of its held-out scenes
 # (323 object crops, 313-way zero-shot, chance 0.3 %). Measured on exactly these crops: all 26.0 %,
@@ -116,7 +117,7 @@ def test_every_kind_is_rendered_with_its_labels():
 
 
 def test_handle_part_mask_is_the_side_beyond_the_radius():
-    from gem_lite.relevancy.pretrain_scenes import Label, label_masks
+    from gem_lite.clip.pretrain.scenes import Label, label_masks
 
     seg = np.full((4, 6), -1)
     seg[1:3, 0:6] = 7

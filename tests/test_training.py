@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from gem_lite.models import PickConfig, PlaceConfig
-from gem_lite.relevancy.backends import load_backend
+from gem_lite.clip.backends import load_backend
 from gem_lite.relevancy.extractor import RelevancyExtractor
 from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from gem_lite.perception.action import Action, Pose
 from gem_lite.perception.geometry import DEFAULT_GRID, Grid, bin_to_yaw, wrap_angle, yaw_to_bin
 
 from .core import feature_pixel
@@ -111,14 +112,12 @@ def pose_to_action(xyz, yaw: float, n: int, grid: Grid = DEFAULT_GRID, pick_yaw:
 
 
 def maps_to_action(pick_logits: torch.Tensor, place_logits: torch.Tensor, heightmap: np.ndarray,
-                   grid: Grid = DEFAULT_GRID):
+                   grid: Grid = DEFAULT_GRID) -> Action:
     """(n, H, W) pick and place maps of one sample -> the simulator's ``Action`` (two tool poses).
 
     The place map's bins are delta = yaw_place - yaw_pick, so the place yaw adds the pick yaw;
     the simulator turns the held object by exactly ``place.yaw - pick.yaw``.
     """
-    from gem_lite.sim.primitives import Action, Pose  # here, so importing the models never loads the simulator
-
     u, v, i = decode_action(pick_logits)
     pick_xyz, pick_yaw = pick_pose(u, v, i, heightmap, pick_logits.shape[0], grid)
     u, v, i = decode_action(place_logits)

@@ -34,7 +34,7 @@ from ..io import atomic_save_npz, atomic_write_json
 from ..perception.cameras import CameraConfig
 from ..perception.geometry import Grid
 from ..perception.observation import CameraView, Observation, TopDown
-from .primitives import Action
+from ..perception.action import Action
 
 FORMAT = 1
 

@@ -24,7 +24,8 @@ from ..perception.geometry import DEFAULT_GRID, TASK_BOUNDS, Grid
 from ..perception.observation import Observation, TopDown
 from .assets import add_ground_and_workspace
 from .camera import oracle_camera, render
-from .primitives import PRIMITIVES, Action, PickPlaceConfig, PushConfig
+from ..perception.action import Action
+from .primitives import PRIMITIVES, PickPlaceConfig, PushConfig
 from .robot import UR5Suction
 from .seeds import check_split
 from .tasks import Task, make_task

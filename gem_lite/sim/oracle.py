@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..perception.geometry import wrap_angle
-from .primitives import Action, Pose
+from ..perception.action import Action, Pose
 from .tasks.task import world_to_object
 
 TIP_RADIUS = 0.004

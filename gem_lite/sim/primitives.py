@@ -18,45 +18,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..perception.action import Action
 from .robot import wrists_near
 
 FLOOR = -0.01
 """Descents stop below this z (m): the ground at z = 0 is always touched before."""
-
-
-@dataclass(frozen=True)
-class Pose:
-    """A suction tool pose: position (3,) metres in the world frame and yaw (rad) about world z."""
-
-    position: tuple[float, float, float]
-    yaw: float = 0.0
-
-    def to_dict(self) -> dict:
-        return {"position": [float(v) for v in self.position], "yaw": float(self.yaw)}
-
-    @staticmethod
-    def from_dict(d: dict) -> "Pose":
-        return Pose(tuple(d["position"]), float(d["yaw"]))
-
-
-@dataclass(frozen=True)
-class Action:
-    """One step: where to pick and where to place (tool poses).
-
-    Pick-and-place: the object turns with the tool, its yaw changes by ``place.yaw - pick.yaw``.
-    Push: ``pick`` is the push start and ``place`` the push end; z and both yaws are ignored (the
-    push runs at a fixed height and the spatula always faces the push direction).
-    """
-
-    pick: Pose
-    place: Pose
-
-    def to_dict(self) -> dict:
-        return {"pick": self.pick.to_dict(), "place": self.place.to_dict()}
-
-    @staticmethod
-    def from_dict(d: dict) -> "Action":
-        return Action(Pose.from_dict(d["pick"]), Pose.from_dict(d["place"]))
 
 
 @dataclass(frozen=True)

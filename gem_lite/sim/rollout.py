@@ -18,7 +18,7 @@ from ..perception.observation import Observation
 from .dataset import episode_dir, list_episodes, read_last_attempt, save_episode, write_last_attempt
 from .env import EnvConfig, Environment, SceneError
 from .oracle import OracleFailure, oracle_action
-from .primitives import Action
+from ..perception.action import Action
 from .seeds import FIRST_SEED, check_split, split_seeds
 from .tasks import make_task
 

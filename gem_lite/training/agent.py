@@ -15,11 +15,11 @@ import numpy as np
 import torch
 
 from ..models import Ablation, maps_to_action
-from ..relevancy.backends import load_backend
+from ..clip.backends import load_backend
 from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
 from ..relevancy.language import parse_instruction
 from ..relevancy.visual import CropDatabase
-from ..sim.primitives import Action
+from ..perception.action import Action
 from ..sim.tasks import make_task
 from .data import phrase_inputs
 from .policies import Policy, policy_from_description

@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from ..models import ablation_from_name
-from ..relevancy.backends import load_backend
+from ..clip.backends import load_backend
 from ..relevancy.extractor import RelevancyExtractor
 from ..relevancy.visual import database_from_episodes
 from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes

@@ -1,19 +1,27 @@
-"""meshcat visualisation of a pybullet client: the last layer; imports nothing from gem_lite.sim.
+"""Everything a reader looks at: the last layer (it may import every other one).
 
-* ``MeshcatRecorder``: server-less; ``capture()`` per frame, ``to_html()`` / ``save_html()`` give a
-  self-contained animated replay (CI, remote kernels). ``show_html`` puts such a page in a cell.
-* ``LiveViewer``: a meshcat server listening on 127.0.0.1 only, mirrored on ``update()``.
-* ``PybulletScene``: the visual-shape records and world transforms both are built on.
+* ``figures/``: matplotlib figures, one module per stage (``scene``, ``relevancy``, ``models``,
+  ``training``); the drawing conventions are stated once in ``figures/style.py``.
+* ``MeshcatRecorder`` (``recorder``): server-less; ``capture()`` per frame, ``to_html()`` /
+  ``save_html()`` give a self-contained animated replay (CI, remote kernels). ``show_html`` puts
+  such a page in a cell. ``replay`` replays stored episodes into one.
+* ``LiveViewer`` (``viewer``): a meshcat server listening on 127.0.0.1 only, mirrored on ``update()``.
+* ``PybulletScene`` (``scene``): the visual-shape records and world transforms both are built on.
+* ``playground``: the interactive widget of notebook 07.
+
+The meshcat names below are loaded on first use, so importing ``gem_lite.viz.figures`` never
+imports meshcat.
 """
-import warnings
+import importlib
 
-with warnings.catch_warnings():  # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated in pyzmq 17
-    warnings.simplefilter("ignore", DeprecationWarning)
-    import meshcat  # noqa: F401  (first import here, so the submodules below find it cached)
+_HOMES = {"MeshcatRecorder": "recorder", "decode_commands": "recorder", "show_html": "recorder",
+          "LinkNode": "scene", "PybulletScene": "scene", "ShapeRecord": "scene", "strip_obj_uvs": "scene",
+          "LiveViewer": "viewer", "ViewerError": "viewer"}
 
-from gem_lite.viz.recorder import MeshcatRecorder, decode_commands, show_html
-from gem_lite.viz.scene import LinkNode, PybulletScene, ShapeRecord, strip_obj_uvs
-from gem_lite.viz.viewer import LiveViewer, ViewerError
+__all__ = sorted(_HOMES)
 
-__all__ = ["LinkNode", "LiveViewer", "MeshcatRecorder", "PybulletScene", "ShapeRecord",
-           "ViewerError", "decode_commands", "show_html", "strip_obj_uvs"]
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_HOMES[name]}"), name)

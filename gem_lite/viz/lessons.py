@@ -27,7 +27,7 @@ from ..models.rotation import correlate
 from ..models.steerable_kernel import SteerableKernel
 from ..relevancy.extractor import RelevancyExtractor
 from ..relevancy.language import Goals, parse_instruction
-from ..relevancy.tool import argmax_on_target
+from ..relevancy_report import argmax_on_target
 from ..relevancy.textual import encode_phrases
 from ..relevancy.visual import CropDatabase, fuse_relevancy, query_crop
 from ..sim.env import Environment

@@ -31,7 +31,7 @@ from ..sim.rollout import seed_everything
 from ..sim.tasks import make_task
 from ..training.agent import Agent, load_agent
 from .recorder import MeshcatRecorder
-from .training_plots import action_maps_figure, relevancy_figure, to_png
+from .figures.training import action_maps_figure, relevancy_figure, to_png
 
 
 @dataclass

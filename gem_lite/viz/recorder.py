@@ -20,6 +20,8 @@ import json
 import os
 from pathlib import Path as FsPath
 
+from gem_lite.viz.scene import PybulletScene, meshcat_object, pose_to_matrix  # first: it imports meshcat quietly
+
 import meshcat
 import numpy as np
 import umsgpack
@@ -28,7 +30,6 @@ from meshcat.commands import SetAnimation, SetObject, SetProperty, SetTransform
 from meshcat.path import Path
 
 from gem_lite.io import atomic_write_bytes
-from gem_lite.viz.scene import PybulletScene, meshcat_object, pose_to_matrix
 
 VIEWER_JS = FsPath(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 MESHCAT_ROOT = ("meshcat",)  # every meshcat viewer path starts here

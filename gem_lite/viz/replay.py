@@ -7,7 +7,7 @@ from pathlib import Path
 from ..io import atomic_write_bytes
 from ..sim.dataset import Episode
 from ..sim.env import EnvConfig, Environment
-from ..sim.primitives import Action
+from ..perception.action import Action
 from ..sim.rollout import seed_everything
 from .recorder import MeshcatRecorder
 

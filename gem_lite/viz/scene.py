@@ -45,7 +45,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as pb
 
-from meshcat import geometry as mg
+with warnings.catch_warnings():  # meshcat 0.3.2 imports zmq.eventloop.ioloop, deprecated in pyzmq 17
+    warnings.simplefilter("ignore", DeprecationWarning)
+    from meshcat import geometry as mg  # the first meshcat import: recorder and viewer import this module first
 
 from ..perception.cameras import quat_to_matrix
 

@@ -23,12 +23,12 @@ import sys
 import time
 import weakref
 
+from gem_lite.viz.scene import PybulletScene, meshcat_object  # first: it imports meshcat quietly
+
 import meshcat
 import umsgpack
 import zmq
 from meshcat.visualizer import ViewerWindow
-
-from gem_lite.viz.scene import PybulletScene, meshcat_object
 
 LOOPBACK = "127.0.0.1"
 _PARENT_POLL_S = 1.0  # how often the server checks that the process that started it still exists

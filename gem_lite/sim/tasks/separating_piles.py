@@ -18,7 +18,7 @@ from ..assets import SMALL_BLOCK_SIZE, add_small_block, add_visual_bars
 from ...perception.geometry import TASK_BOUNDS
 from ..colors import rgba, split_colors
 from ..oracle import OracleFailure
-from ..primitives import Action, Pose
+from ...perception.action import Action, Pose
 from .task import Goal, Target, Task, Zone
 
 N_BLOCKS = 50

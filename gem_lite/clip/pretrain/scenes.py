@@ -17,11 +17,11 @@ import numpy as np
 import pybullet as p
 from tqdm.auto import tqdm
 
-from ..perception.cameras import FAST_SIZE, realsense_rig
-from ..perception.observation import Observation
-from ..sim import assets
-from ..sim.camera import render
-from .pretrain_data import OBJECT_KINDS, SOURCES, ContextPool, SceneConfig, SceneObject, class_id, \
+from ...perception.cameras import FAST_SIZE, realsense_rig
+from ...perception.observation import Observation
+from ...sim import assets
+from ...sim.camera import render
+from .data import OBJECT_KINDS, SOURCES, ContextPool, SceneConfig, SceneObject, class_id, \
     cut_contexts, label_rgba, random_scene
 
 
@@ -51,7 +51,7 @@ class SceneRenderer:
         p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=self.client)
         assets.add_ground_and_workspace(self.client)
         if robot:
-            from ..sim.robot import UR5Suction
+            from ...sim.robot import UR5Suction
 
             UR5Suction(self.client)
         p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=self.client)

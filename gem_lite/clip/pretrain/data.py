@@ -28,10 +28,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ..sim.assets import MUG_RADIUS
-from ..sim.colors import BROWNS, COLORS, EVAL_COLORS, TRAIN_COLORS, rgba
-from ..sim.shapes import SHAPE_NAMES
-from . import pretrain_objects as B
+from ...sim.assets import MUG_RADIUS
+from ...sim.colors import BROWNS, COLORS, EVAL_COLORS, TRAIN_COLORS, rgba
+from ...sim.shapes import SHAPE_NAMES
+from . import objects as B
 
 
 @dataclass(frozen=True)
@@ -174,7 +174,7 @@ def caption(k: int, rng: np.random.Generator) -> tuple[str, bool]:
 
 def vocabulary() -> list[str]:
     """Every word that can appear in a training caption (sorted)."""
-    from .tiny_clip import words
+    from ..tiny_clip import words
 
     out = set(w for t in EMPTY_CAPTIONS for w in words(t))
     for label, k in CLASSES:

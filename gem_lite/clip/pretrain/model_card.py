@@ -7,10 +7,10 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from ..io import atomic_write_bytes
-from ..sim.shapes import SHAPE_NAMES
-from .tiny_clip import model_config
-from .pretrain_data import COLOR_NAMES, N_CLASSES, OBJECT_KINDS, UNSEEN_COLORS, eval_prompts, vocabulary
+from ...io import atomic_write_bytes
+from ...sim.shapes import SHAPE_NAMES
+from ..tiny_clip import model_config
+from .data import COLOR_NAMES, N_CLASSES, OBJECT_KINDS, UNSEEN_COLORS, eval_prompts, vocabulary
 
 
 def card_path(checkpoint: str | Path) -> Path:
@@ -60,7 +60,7 @@ def render_card(meta: dict, checkpoint: Path) -> str:
     return f"""# Model card: tiny-sim (`{checkpoint.name}`)
 
 **Not CLIP.** A CLIP-*architecture* model (open_clip's own `CLIP` class and `SimpleTokenizer`,
-config `gem_lite/relevancy/model_configs/tiny-sim.json`) trained **from scratch** by
+config `gem_lite/clip/model_configs/tiny-sim.json`) trained **from scratch** by
 `gem-lite clip-pretrain` on crops of the kit's own pybullet renders. It knows
 {len(COLOR_NAMES)} colour words, the stands' brown shades and {len(OBJECT_KINDS)} object kinds of the registered
 tasks ({kinds}): {n_classes} classes, nothing else. It exists so that the relevancy pipeline runs offline; with network access, switch the
@@ -97,7 +97,7 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
   load average {load} (1/5/15 min) at the end, shared with other jobs (an idle machine is faster).
   torch {meta['torch']}, {meta['date_utc']} UTC. Final training loss {meta['final_loss']:.3f}.
 - Reproduce: `gem-lite clip-pretrain --seed {cfg['seed']} --steps {cfg['steps']} --n-scenes {cfg['n_scenes']}
-  --threads {cfg['threads']}` (or `python -m gem_lite.relevancy.pretrain clip-pretrain ...`). The same
+  --threads {cfg['threads']}` (or `python -m gem_lite.clip.pretrain.train clip-pretrain ...`). The same
   seed gives the same scenes, crops, captions and init; float results can differ slightly across
   CPUs, thread counts and torch builds, so re-check the numbers below after retraining.
 

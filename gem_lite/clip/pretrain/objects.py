@@ -16,11 +16,11 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
-from ..sim import assets, shapes
-from ..sim.colors import BROWNS
-from ..sim.rope import BEAD_HALF, SPACING, add_rope
-from ..sim.tasks.assembling_kits_seq import KIT_SIZE
-from ..sim.tasks.separating_piles import outline_bars
+from ...sim import assets, shapes
+from ...sim.colors import BROWNS
+from ...sim.rope import BEAD_HALF, SPACING, add_rope
+from ...sim.tasks.assembling_kits_seq import KIT_SIZE
+from ...sim.tasks.separating_piles import outline_bars
 
 RING_SHAPE_ID = shapes.SHAPE_NAMES.index("ring")
 SQUARE_SHAPE_ID = shapes.SHAPE_NAMES.index("square")

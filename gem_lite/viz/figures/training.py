@@ -18,9 +18,9 @@ import io
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..models import decode_action
-from ..training.augment import TopDownSample
-from ..training.trainer import learning_curve
+from ...models import decode_action
+from ...training.augment import TopDownSample
+from ...training.trainer import learning_curve
 
 PICK_COLOR, PLACE_COLOR = "#00e5ff", "#ff3d00"
 ARROW = 18  # cells; the yaw arrow's length on a 320 x 160 map

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gem_lite.io import atomic_write_bytes, atomic_write_json
+from .io import atomic_write_bytes, atomic_write_json
 
-from .extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
-from .language import parse_instruction
-from .visual import CropDatabase
+from .relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
+from .relevancy.language import parse_instruction
+from .relevancy.visual import CropDatabase
 
 def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies) -> tuple[tuple[int, int], bool]:
     """((row u, column v) of the map's argmax, whether the top-down segmentation there is in ``bodies``).
@@ -46,8 +46,8 @@ def oracle_database(env, backend, task: str, n_demos: int, crop_size: int = 32,
     steps_per_demo: stop each episode after this many steps (None: run it to the end); 1 skips
     the slow motion simulation and keeps only the first step's two events.
     """
-    from gem_lite.sim.oracle import OracleFailure, oracle_action
-    from gem_lite.sim.seeds import split_seeds
+    from .sim.oracle import OracleFailure, oracle_action
+    from .sim.seeds import split_seeds
 
     db = CropDatabase(backend.name, backend.embed_dim, crop_size)
     for seed in split_seeds("train", n_demos):
@@ -131,9 +131,9 @@ def run_relevancy(task: str, seed: int, instruction: str | None = None, backend:
                   split: str = "test", config: RelevancyConfig | None = None, database: str | None = None,
                   demos: int = 0, png: str | None = None, json_path: str | None = None) -> dict:
     """Render (task, seed, split), compute the maps, score them, optionally save the figure and JSON."""
-    from gem_lite.sim.env import Environment
+    from .sim.env import Environment
 
-    from .backends import load_backend
+    from .clip.backends import load_backend
 
     clip = load_backend(backend)
     with Environment() as env:

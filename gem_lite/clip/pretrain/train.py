@@ -25,12 +25,12 @@ import torch
 import torch.nn.functional as F
 from tqdm.auto import tqdm
 
-from ..config import ASSETS_DIR, resolve_device
-from . import tiny_clip
-from .backends import OPENAI_MEAN, OPENAI_STD
-from .pretrain_data import (CLASS_COLOUR, CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES,
-                            UNSEEN_COLORS, ContextPool, CropConfig, eval_crops, eval_prompts, sample_batch,
-                            vocabulary)
+from ...config import ASSETS_DIR, resolve_device
+from .. import tiny_clip
+from ..backends import OPENAI_MEAN, OPENAI_STD
+from .data import (CLASS_COLOUR, CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES,
+                   UNSEEN_COLORS, ContextPool, CropConfig, eval_crops, eval_prompts, sample_batch,
+                   vocabulary)
 
 
 @dataclass(frozen=True)
@@ -211,8 +211,8 @@ EXTRACTOR_CROPS = CropConfig(p_fixed=1.0, jitter=0.25)
 def pretrain(cfg: PretrainConfig = PretrainConfig(), out: str | Path | None = None, device: str | None = None,
              progress: bool = True, write: bool = True) -> dict:
     """Render, train, evaluate and (if ``write``) save checkpoint + model card. Returns the meta dict."""
-    from .backends import BACKENDS, ClipBackend
-    from .pretrain_scenes import render_pool
+    from ..backends import BACKENDS, ClipBackend
+    from .scenes import render_pool
 
     out = Path(out) if out is not None else ASSETS_DIR / "tiny_sim_clip.pt"
     device = resolve_device(device)
@@ -276,10 +276,10 @@ def add_cli(subparsers) -> None:
     p.set_defaults(func=_cli)
 
 
-if __name__ == "__main__":  # python -m gem_lite.relevancy.pretrain clip-pretrain ... (before CLI wiring)
+if __name__ == "__main__":  # python -m gem_lite.clip.pretrain.train clip-pretrain ... (before CLI wiring)
     import argparse
 
-    _parser = argparse.ArgumentParser(prog="python -m gem_lite.relevancy.pretrain")
+    _parser = argparse.ArgumentParser(prog="python -m gem_lite.clip.pretrain.train")
     add_cli(_parser.add_subparsers(required=True))
     _args = _parser.parse_args()
     raise SystemExit(_args.func(_args))

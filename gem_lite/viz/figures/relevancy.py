@@ -1,133 +1,15 @@
-"""Matplotlib figures for the notebooks: every function draws, returns the ``Figure`` and computes
-nothing a reader would need to check (the numbers come from the library; ``viz.lessons`` holds the
-small experiments). The kernel and equivariance figures live in ``plots_models``, re-exported here.
+"""Figures of the relevancy notebooks (02, 03): patch grids, maps, point clouds, hit rates, crops.
 
-Conventions (``gem_lite.perception.geometry``): top-down arrays are (rows along world y, columns
-along world x), drawn with ``imshow`` so row 0 (y_min) is at the top; world extents are passed so
-the axes read in metres. Marks are given as (row u, column v) pixels unless a name says metres.
-pyplot is imported inside each function, so importing this module never picks a backend (in a
-notebook the inline backend shows the returned figure; tests run with Agg).
+Every function draws and returns the ``Figure`` and computes nothing a reader would need to check
+(the numbers come from the library); conventions in ``figures.style``.
 """
 from __future__ import annotations
 
-import textwrap
 from typing import Mapping, Sequence
 
 import numpy as np
 
-TARGET_COLOUR = "white"
-HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR = "lime", "red", "white"
-
-
-def _plt():
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _numpy(x) -> np.ndarray:
-    """torch tensor or array -> numpy (CPU, detached)."""
-    if hasattr(x, "detach"):
-        x = x.detach().cpu().numpy()
-    return np.asarray(x)
-
-
-def world_extent(grid) -> tuple[float, float, float, float]:
-    """imshow extent (left, right, bottom, top) in metres of a top-down grid: x right, y down."""
-    b = np.asarray(grid.bounds)
-    return float(b[0, 0]), float(b[0, 1]), float(b[1, 1]), float(b[1, 0])
-
-
-def to_rgb(features, lim: float | None = None) -> np.ndarray:
-    """(C, H, W) signed features -> (H, W, 3) float in [0, 1]: channels 0-2 (repeated if C < 3),
-    scaled by one limit (default: their largest magnitude) so that zero is mid-grey in all three."""
-    f = _numpy(features).astype(np.float64)
-    if f.ndim != 3:
-        raise ValueError(f"expected (C, H, W) features, got shape {f.shape}")
-    f = f[[i % f.shape[0] for i in range(3)]]
-    lim = max(float(np.abs(f).max()) if lim is None else float(lim), 1e-12)
-    return np.clip(0.5 + 0.5 * f / lim, 0.0, 1.0).transpose(1, 2, 0)
-
-
-def _clean(ax) -> None:
-    ax.set_xticks([])
-    ax.set_yticks([])
-
-
-def plot_views(obs, depth: bool = True):
-    """The camera views of an ``Observation``: RGB in the first row, metric depth in the second."""
-    plt = _plt()
-    views = obs.views
-    rows = 2 if depth else 1
-    fig, axes = plt.subplots(rows, len(views), figsize=(4.2 * len(views), 3.2 * rows), squeeze=False)
-    for j, view in enumerate(views):
-        h, w = view.rgb.shape[:2]
-        axes[0, j].imshow(view.rgb)
-        axes[0, j].set_title(f"{view.camera.name} ({h} x {w})")
-        _clean(axes[0, j])
-        if depth:
-            im = axes[1, j].imshow(view.depth, cmap="magma")
-            axes[1, j].set_title(f"{view.camera.name} depth (m)")
-            fig.colorbar(im, ax=axes[1, j], fraction=0.035)
-            _clean(axes[1, j])
-    fig.tight_layout()
-    return fig
-
-
-def plot_top_down(top, title: str = ""):
-    """The fused top-down ``TopDown`` maps: colormap and heightmap (cm), axes in world metres."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(7.5, 6.5))
-    ext = world_extent(top.grid)
-    axes[0].imshow(top.colormap, extent=ext)
-    axes[0].set_title("colormap")
-    im = axes[1].imshow(100 * top.heightmap, extent=ext, cmap="viridis")
-    axes[1].set_title("heightmap (cm above the table)")
-    fig.colorbar(im, ax=axes[1], fraction=0.07)
-    for ax in axes:
-        ax.set_xlabel("world x (m)")
-    axes[0].set_ylabel("world y (m)  (row u grows downwards)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
-
-
-def plot_task_gallery(tops: Sequence, titles: Sequence[str], ncols: int = 5):
-    """One fused top-down colormap per task (``TopDown`` records), titled by its instruction."""
-    plt = _plt()
-    nrows = -(-len(tops) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(2.6 * ncols, 4.6 * nrows), squeeze=False)
-    for ax, top, title in zip(axes.flat, tops, titles):
-        ax.imshow(top.colormap, extent=world_extent(top.grid))
-        ax.set_title(textwrap.fill(title, 28), fontsize=8)
-    for ax in axes.flat:
-        _clean(ax)
-    fig.tight_layout()
-    return fig
-
-
-def plot_episode(observations: Sequence, actions: Sequence, rewards: Sequence[float] | None = None):
-    """Top-down colormap before each step, the pick (circle) and place (cross) of its action joined
-    by an arrow, and the final state. Poses are drawn in world metres."""
-    plt = _plt()
-    n = len(observations)
-    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 5.5), squeeze=False)
-    for t, (ax, obs) in enumerate(zip(axes[0], observations)):
-        top = obs.top_down
-        ax.imshow(top.colormap, extent=world_extent(top.grid))
-        _clean(ax)
-        if t < len(actions):
-            a = actions[t]
-            (px, py), (qx, qy) = a.pick.position[:2], a.place.position[:2]
-            ax.plot(px, py, "o", mfc="none", mec="black", ms=14, mew=2)
-            ax.plot(qx, qy, "x", color="black", ms=14, mew=3)
-            ax.annotate("", (qx, qy), (px, py), arrowprops=dict(arrowstyle="->", color="black", lw=1.5))
-            reward = "" if rewards is None else f", reward {rewards[t]:+.2f}"
-            ax.set_title(f"step {t}: pick o -> place x{reward}", fontsize=9)
-        else:
-            ax.set_title("final state", fontsize=9)
-    fig.tight_layout()
-    return fig
+from .style import HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, _clean, _numpy, _plt
 
 
 def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3), coverage: np.ndarray | None = None):
@@ -325,8 +207,3 @@ def plot_sweeps(results: Mapping[str, object]):
     axes[0, 0].legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     return fig
-
-
-# The figures of the models notebook live in their own module (file size); one namespace here.
-from .plots_models import (plot_action_map, plot_argmax_track, plot_errors, plot_kernel_stack,  # noqa: E402
-                           plot_report_bars)

@@ -1,7 +1,7 @@
 """Matplotlib figures of kernel stacks, action maps and measured equivariance (notebook 04).
 
-Part of ``gem_lite.viz.plots`` (re-exported there; same conventions): every function draws and
-returns the ``Figure``; the numbers come from ``gem_lite.models`` and ``viz.lessons``.
+Every function draws and returns the ``Figure`` (conventions in ``figures.style``); the numbers
+come from ``gem_lite.models`` and ``viz.lessons``.
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .plots import _clean, _numpy, _plt, to_rgb
+from .style import _clean, _numpy, _plt, to_rgb
 
 
 def plot_kernel_stack(stack, every: int = 1, ncols: int = 8):
