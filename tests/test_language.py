@@ -1,19 +1,23 @@
 """Instruction parsing into (pick phrase, place phrase): one row per task template."""
+import re
+
 import pytest
 
-from gem_lite.relevancy.language import TEMPLATES, parse_instruction
+from gem_lite.perception.instructions import TEMPLATES
+from gem_lite.relevancy.language import parse_instruction
+from gem_lite.sim.tasks import TASKS
 
 CASES = [  # instruction, task, pick phrase, place phrase
     ("put the red blocks in a blue bowl", "put-block-in-bowl", "red block", "blue bowl"),
     ("Put the  Gray blocks in a green bowl.", "put-block-in-bowl", "gray block", "green bowl"),
-    ("put the red block on the lightest brown block", "stack-block-pyramid", "red block", "lightest brown block"),
-    ("put the blue block on the middle of the stand", "stack-block-pyramid", "blue block", "middle of the stand"),
-    ("move the gray ring to the lighter brown side", "towers-of-hanoi", "gray ring", "lighter brown side"),
+    ("put the red block on the lightest brown block", "stack-block-pyramid-seq", "red block", "lightest brown block"),
+    ("put the blue block on the middle of the stand", "stack-block-pyramid-seq", "blue block", "middle of the stand"),
+    ("move the gray ring to the lighter brown side", "towers-of-hanoi-seq", "gray ring", "lighter brown side"),
     ("pack all the blue and yellow blocks into the brown box", "packing-boxes-pairs", "blue and yellow block",
      "brown box"),
-    ("put the red letter R shape in the letter R shape hole", "assembling-kits", "red letter r shape",
+    ("put the red letter R shape in the letter R shape hole", "assembling-kits-seq", "red letter r shape",
      "letter r shape hole"),
-    ("put the green ring in the second ring hole", "assembling-kits", "green ring", "second ring hole"),
+    ("put the green ring in the second ring hole", "assembling-kits-seq", "green ring", "second ring hole"),
     ("pack the yellow star in the brown box", "packing-shapes", "yellow star", "brown box"),
     ("push the pile of blue blocks into the green square", "separating-piles", "blue block", "green square"),
     ("align the rope from front left tip to front right tip", "align-rope", "rope",
@@ -34,6 +38,16 @@ def test_every_template_has_a_test_row():
     assert {t.task for t in TEMPLATES} == {c[1] for c in CASES}
 
 
+def test_the_templates_are_the_tasks_own():
+    """One table for tasks and parser: keyed by registry name, each task formats its own template,
+    and what a task writes parses back under its own name (every field filled with 'red')."""
+    assert {t.task for t in TEMPLATES} == set(TASKS)
+    for t in TEMPLATES:
+        assert TASKS[t.task].template == t.form
+        fields = {name: "red" for name in re.findall(r"\?P<(\w+)>", t.pattern)}
+        assert parse_instruction(t.form.format(**fields), task=t.task).task == t.task
+
+
 @pytest.mark.parametrize("text", ["", "   ", None])
 def test_empty_instruction_is_a_clear_error(text):
     with pytest.raises(ValueError, match="empty instruction"):
@@ -50,7 +64,7 @@ def test_unparsable_instruction_lists_the_expected_forms():
 
 def test_wrong_task_restriction_fails_and_names_that_form():
     with pytest.raises(ValueError, match="move the {obj} ring"):
-        parse_instruction("put the red blocks in a blue bowl", task="towers-of-hanoi")
+        parse_instruction("put the red blocks in a blue bowl", task="towers-of-hanoi-seq")
     with pytest.raises(ValueError, match="no instruction template for task"):
         parse_instruction("put the red blocks in a blue bowl", task="no-such-task")
 

@@ -1,7 +1,7 @@
 """Instruction -> (pick phrase l^p, place phrase l^q), the two language goals of paper Sec. III-A.
 
-Table-driven: each task has one template (the benchmark's wording) compiled to a regular
-expression, and two format strings that build the phrases CLIP is asked about.
+Table-driven: each task's template (``perception.instructions.TEMPLATES``, the one the task itself
+formats) has a regular expression and two format strings that build the phrases CLIP is asked about.
 
 Phrase choices (why not the raw template words):
 - Singular nouns and "colour + noun": "put the red blocks in a blue bowl" gives pick "red block",
@@ -21,6 +21,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from ..perception.instructions import TEMPLATES
+
 
 @dataclass(frozen=True)
 class Goals:
@@ -32,46 +34,10 @@ class Goals:
     instruction: str
 
 
-@dataclass(frozen=True)
-class Template:
-    """One task's instruction form. pattern: regex with named groups; pick / place: format strings."""
-
-    task: str
-    form: str
-    pattern: str
-    pick: str
-    place: str
-
-
 def _singular(words: str) -> str:
     """'blocks' -> 'block', 'red and blue blocks' -> 'red and blue block' (last word only)."""
     return re.sub(r"(block|ring|mug|shape)s$", r"\1", words)
 
-
-TEMPLATES: tuple[Template, ...] = (
-    Template("put-block-in-bowl", "put the {pick} blocks in a {place} bowl",
-             r"put the (?P<pick>.+?) blocks? in (?:a|the) (?P<place>.+?) bowls?", "{pick} block", "{place} bowl"),
-    Template("stack-block-pyramid", "put the {pick} block on {place}",
-             r"put the (?P<pick>.+?) blocks? on (?:the )?(?P<place>.+)", "{pick} block", "{place}"),
-    Template("towers-of-hanoi", "move the {obj} ring to the {loc}",
-             r"move the (?P<obj>.+?) ring to (?:the )?(?P<loc>.+)", "{obj} ring", "{loc}"),
-    Template("packing-boxes-pairs", "pack all the {colors} blocks into the brown box",
-             r"pack all the (?P<colors>.+?) blocks? into the (?P<box>brown) box", "{colors} block", "{box} box"),
-    Template("assembling-kits", "put the {color} {obj} in the {loc}{obj} hole",
-             r"put the (?P<color>\w+) (?P<obj>.+?) in the (?P<loc>.*?)(?P=obj) hole", "{color} {obj}",
-             "{loc}{obj} hole"),
-    Template("packing-shapes", "pack the {obj} in the brown box",
-             r"pack the (?P<obj>.+?) in the (?P<box>brown) box", "{obj}", "{box} box"),
-    Template("separating-piles", "push the pile of {block_color} blocks into the {square_color} square",
-             r"push the pile of (?P<block_color>.+?) blocks? into the (?P<square_color>.+?) square",
-             "{block_color} block", "{square_color} square"),
-    Template("align-rope", "align the rope from {direction}",
-             r"align the rope from (?P<direction>.+)", "rope", "{direction}"),
-    Template("pick-object-part-in-box", "pick the {colour} mug by its handle and place it in the brown box",
-             r"pick the (?P<colour>.+?) mug by its handle and place it in the (?P<box>brown) box",
-             "{colour} mug", "{box} box"),
-)
-"""Order matters where forms overlap: put-block-in-bowl is tried before stack-block-pyramid."""
 
 _COMPILED = tuple((t, re.compile(t.pattern + r"$")) for t in TEMPLATES)
 

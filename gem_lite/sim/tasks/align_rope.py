@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..assets import add_visual_bars
 from ..colors import rgba
 from ..rope import N_BEADS, ROPE_LENGTH, add_rope
@@ -57,7 +58,7 @@ class AlignRope(Task):
     variants = ()
     pos_eps = 0.02
     completion = "done aligning the rope."
-    template = "align the rope from {direction}"
+    template = template_of(name).form  # the one table: perception.instructions
     primitive_options = {"lift": 0.02, "carry_speed": 0.001, "short_turn": True, "grip": "pivot",
                          "descend_tolerance": 0.01}
 

@@ -18,6 +18,7 @@ import numpy as np
 
 import pybullet as p
 
+from ...perception.instructions import template_of
 from ...perception.geometry import yaw_to_quat
 from ..colors import BROWNS, rgba, split_colors
 from ..shapes import SHAPE_HEIGHT, SHAPE_NAMES, SYMMETRY, add_hole, add_shape, circumradius, split_shapes
@@ -92,7 +93,7 @@ class AssemblingKitsSeq(Task):
     name = "assembling-kits-seq"
     variants = ("seen-colors", "unseen-colors", "full")
     completion = "done assembling kit."
-    template = "put the {color} {obj} in the {loc}{obj} hole"
+    template = template_of(name).form  # the one table: perception.instructions
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         shape_ids = rng.choice(split_shapes(split, full=self.variant == "full"), size=N_OBJECTS, replace=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..assets import add_box, local_to_world
 from ..colors import rgba, split_colors
 from .task import Goal, Target, Task, Zone, box_points, spawn_container, spawn_footprint
@@ -49,7 +50,7 @@ class PackingBoxesPairs(Task):
     name = "packing-boxes-pairs"
     variants = ("seen-colors", "unseen-colors", "full")
     completion = "done packing blocks."
-    template = "pack all the {colors} blocks into the brown box"
+    template = template_of(name).form  # the one table: perception.instructions
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         zone_size = (*rng.uniform(0.05, 0.3, size=2), HEIGHT)

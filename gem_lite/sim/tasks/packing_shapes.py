@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..colors import split_colors
 from ..colors import rgba as color_rgba
 from ..shapes import SHAPE_HEIGHT, SHAPE_NAMES, add_shape, circumradius, split_shapes
@@ -32,7 +33,7 @@ class PackingShapes(Task):
 
     name = "packing-shapes"
     completion = "done packing shapes."
-    template = "pack the {obj} in the brown box"
+    template = template_of(name).form  # the one table: perception.instructions
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         shape_ids = rng.choice(split_shapes(split), size=N_OBJECTS, replace=False)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..assets import MUG_HANDLE, MUG_HEIGHT, MUG_RADIUS, add_block, add_mug
 from ..colors import rgba, split_colors
 from .put_block_in_bowl import BLOCK_FOOTPRINT, BLOCK_RADIUS
@@ -57,7 +58,7 @@ class PickObjectPartInBox(Task):
     name = "pick-object-part-in-box"
     variants = ("seen-colors", "unseen-colors", "full")
     completion = "done placing the mug in the box."
-    template = "pick the {colour} mug by its handle and place it in the brown box"
+    template = template_of(name).form  # the one table: perception.instructions
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         size = (*rng.uniform(0.15, 0.2, size=2), BOX_HEIGHT)

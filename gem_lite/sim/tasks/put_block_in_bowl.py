@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..assets import BOWL_RADIUS, add_block, add_bowl
 from ..colors import COLORS, rgba, split_colors
 from .task import Goal, Target, Task
@@ -26,7 +27,7 @@ class PutBlockInBowl(Task):
     variants = ("seen-colors", "unseen-colors", "full")
     pos_eps = 0.05
     completion = "done placing blocks in bowls."
-    template = "put the {pick} blocks in a {place} bowl"
+    template = template_of(name).form  # the one table: perception.instructions
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         n_bowls = int(rng.integers(1, 4))

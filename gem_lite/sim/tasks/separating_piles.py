@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..assets import SMALL_BLOCK_SIZE, add_small_block, add_visual_bars
 from ...perception.geometry import TASK_BOUNDS
 from ..colors import rgba, split_colors
@@ -50,7 +51,7 @@ class SeparatingPiles(Task):
     name = "separating-piles"
     variants = ("seen-colors", "unseen-colors", "full")
     completion = "done separating pile."
-    template = "push the pile of {block_color} blocks into the {square_color} square"
+    template = template_of(name).form  # the one table: perception.instructions
     primitive = "push"
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..assets import STAND_TILE_Y, local_to_world, add_block, add_stacking_stand
 from ..colors import BROWNS, rgba, split_colors
 from .put_block_in_bowl import BLOCK_FOOTPRINT, BLOCK_RADIUS
@@ -37,7 +38,7 @@ class StackBlockPyramidSeq(Task):
     name = "stack-block-pyramid-seq"
     variants = ("seen-colors", "unseen-colors", "full")
     completion = "done stacking block pyramid."
-    template = "put the {pick} block on {place}"
+    template = template_of(name).form  # the one table: perception.instructions
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         side, radius = spawn_footprint(STAND_SIZE)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...perception.instructions import template_of
 from ..assets import HANOI_ROD, HANOI_ROD_Y, HANOI_TILE, RING_OUTER, add_hanoi_stand, add_ring, local_to_world
 from ..colors import BROWNS, rgba, split_colors
 from .task import Goal, Target, Task, spawn_footprint
@@ -42,7 +43,7 @@ class TowersOfHanoiSeq(Task):
     name = "towers-of-hanoi-seq"
     variants = ("seen-colors", "unseen-colors", "full")
     completion = "solved towers of hanoi."
-    template = "move the {obj} ring to the {loc}"
+    template = template_of(name).form  # the one table: perception.instructions
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         side, radius = spawn_footprint((HANOI_TILE, 3 * HANOI_TILE))
