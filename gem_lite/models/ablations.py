@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .core import ConfigBase
+from ..config import ConfigBase
 
 
 @dataclass(frozen=True)

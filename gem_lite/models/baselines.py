@@ -15,8 +15,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..config import ConfigBase
 from . import rotation
-from .core import ConfigBase, check_inputs, feature_pixel, to_action_grid
+from .core import check_inputs, feature_pixel, to_action_grid
 from .place import crop_rotation_stack
 from .rotation import check_kernel_size, check_n_rotations, soft_disk_mask
 from .unet import UNet, conv_block

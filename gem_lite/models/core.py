@@ -1,4 +1,4 @@
-"""Shared pieces of the models: config loading, input checks, and moving maps between resolutions.
+"""Shared pieces of the models: input checks and moving maps between resolutions.
 
 Every model reads the same inputs (fixed interface, see ``gem_lite.models``):
 
@@ -11,36 +11,8 @@ Every model reads the same inputs (fixed interface, see ``gem_lite.models``):
 """
 from __future__ import annotations
 
-import dataclasses
-import typing
-
 import torch
 import torch.nn.functional as F
-
-
-class ConfigBase:
-    """Mixin for the model config dataclasses: strict ``from_dict`` and a JSON-ready ``to_dict``."""
-
-    @classmethod
-    def from_dict(cls, values: dict):
-        """Build from a plain dict (e.g. loaded JSON). Unknown keys raise; nested configs recurse."""
-        names = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(values) - set(names))
-        if unknown:
-            raise ValueError(f"unknown {cls.__name__} key(s) {unknown}; valid keys are {sorted(names)}")
-        hints = typing.get_type_hints(cls)
-        kwargs = {}
-        for key, value in values.items():
-            kind = hints[key]
-            if isinstance(kind, type) and issubclass(kind, ConfigBase) and isinstance(value, dict):
-                value = kind.from_dict(value)
-            elif isinstance(value, list):
-                value = tuple(value)  # JSON has no tuples; the dataclasses use them (immutable defaults)
-            kwargs[key] = value
-        return cls(**kwargs)
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
 
 
 def check_inputs(rgbd: torch.Tensor, text: torch.Tensor | None, relevancy: torch.Tensor | None,

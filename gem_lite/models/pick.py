@@ -21,9 +21,10 @@ from dataclasses import dataclass, field
 import torch
 import torch.nn as nn
 
+from ..config import ConfigBase
 from . import rotation
 from .ablations import Ablation
-from .core import ConfigBase, check_inputs, gate_by_relevancy, to_action_grid
+from .core import check_inputs, gate_by_relevancy, to_action_grid
 from .steerable_kernel import SteerableKernel
 from .unet import UNet
 

@@ -25,9 +25,10 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..config import ConfigBase
 from . import rotation
 from .ablations import Ablation
-from .core import ConfigBase, check_inputs, feature_pixel, gate_by_relevancy, to_action_grid
+from .core import check_inputs, feature_pixel, gate_by_relevancy, to_action_grid
 from .rotation import check_kernel_size, check_n_rotations, soft_disk_mask
 from .unet import UNet
 

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import ConfigBase
+
 PIXEL_SIZE = 0.003125
 """Metres per top-down cell (benchmark value, gives 320 x 160)."""
 
@@ -41,7 +43,7 @@ AGENT_BOUNDS = np.array([[0.25, 0.75], [-0.5, 0.5], [0.0, 0.28]])
 
 
 @dataclass(frozen=True)
-class Grid:
+class Grid(ConfigBase):
     """The top-down orthographic grid: bounds (3, 2) metres and square cells of ``pixel_size``."""
 
     bounds: tuple = tuple(map(tuple, AGENT_BOUNDS))

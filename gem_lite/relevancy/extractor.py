@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gem_lite.config import ConfigBase
 from gem_lite.perception.observation import Observation
 
 from .language import parse_instruction
@@ -30,7 +31,7 @@ from .visual import CropDatabase, Retrieval, fuse_relevancy, query_crop, retriev
 
 
 @dataclass(frozen=True)
-class RelevancyConfig:
+class RelevancyConfig(ConfigBase):
     """Relevancy settings; the switches name the paper's Table III ablation rows.
 
     patch_size, stride: p and s of Eq. 1 (3.125 mm top-down px: p = 32 is one block + margin,

@@ -33,6 +33,7 @@ from typing import Sequence
 import numpy as np
 
 from gem_lite.io import atomic_save_npz, atomic_write_json
+from gem_lite.perception.geometry import Grid
 
 from .textual import PatchEmbeddings, _to_numpy, patch_scores
 from .patches import unpatchify
@@ -162,21 +163,13 @@ def database_from_episodes(backend, episodes, crop_size: int = 32, task: str | N
 
     db = CropDatabase(backend.name, backend.embed_dim, crop_size)
     for ep in episodes:
-        grid_b = np.asarray(ep.meta["grid"]["bounds"], float)
-        pixel = float(ep.meta["grid"]["pixel_size"])
+        grid = Grid.from_dict(ep.meta["grid"])
         for t, action in enumerate(ep.actions):
             goals = parse_instruction(ep.meta["instructions"][t], task)
-            events = [(_xy_to_pix(pose.position, grid_b, pixel), phrase)
+            events = [(grid.xy_to_pix(*pose.position[:2]), phrase)
                       for pose, phrase in ((action.pick, goals.pick), (action.place, goals.place))]
             db.add_events(backend, ep.arrays["colormap"][t], events, {"seed": ep.seed, "step": t})
     return db
-
-
-def _xy_to_pix(position, bounds: np.ndarray, pixel_size: float) -> tuple[int, int]:
-    """World (x, y, ...) -> (row u, column v) on a grid (the ``Grid.xy_to_pix`` convention)."""
-    from gem_lite.perception.geometry import Grid
-
-    return Grid(bounds=tuple(map(tuple, bounds)), pixel_size=pixel_size).xy_to_pix(position[0], position[1])
 
 
 def query_crop(database: CropDatabase, text_embedding: np.ndarray, threshold: float) -> Retrieval | None:

@@ -19,12 +19,13 @@ from typing import Callable
 import numpy as np
 import pybullet as p
 
+from ..config import ConfigBase
+from ..perception.action import Action
 from ..perception.cameras import FAST_SIZE, realsense_rig
 from ..perception.geometry import DEFAULT_GRID, TASK_BOUNDS, Grid
 from ..perception.observation import Observation, TopDown
 from .assets import add_ground_and_workspace
 from .camera import oracle_camera, render
-from ..perception.action import Action
 from .primitives import PRIMITIVES, PickPlaceConfig, PushConfig
 from .robot import UR5Suction
 from .seeds import check_split
@@ -39,7 +40,7 @@ class SceneError(RuntimeError):
 
 
 @dataclass(frozen=True)
-class EnvConfig:
+class EnvConfig(ConfigBase):
     """image_size: (H, W) of each camera view; (240, 320) is fast, (480, 640) the benchmark's.
     noise: camera noise. hz: physics rate (the benchmark collects and evaluates at 480 Hz).
     settle_max_steps: cap of the settle loop (the benchmark has none). settle_speed: m/s below

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..config import ConfigBase
 from ..perception.action import Action
 from .robot import wrists_near
 
@@ -26,7 +27,7 @@ FLOOR = -0.01
 
 
 @dataclass(frozen=True)
-class PickPlaceConfig:
+class PickPlaceConfig(ConfigBase):
     """approach: height above the pick/place point where the descents start (benchmark 0.32 m).
     lift: height of the lift after pick and the approach before place (benchmark 0.32; align-rope
     uses 0.02). descend_step: metres per descent step (benchmark 1 mm). speed: rad per physics step.
@@ -117,7 +118,7 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
 
 
 @dataclass(frozen=True)
-class PushConfig:
+class PushConfig(ConfigBase):
     """The benchmark's push. height: tip z during the push (m). start_back / end_back: the start
     is moved this far backwards along the push direction (so the blade lands behind what it should
     push) and so is the end (so the push stops short). above: z of the approach and retreat (m).

@@ -126,7 +126,7 @@ def load_agent(path: str | Path, device: str = "cpu", backend=None) -> Agent:
     if backend.name != state["policy"]["backend"]:
         raise CheckpointMismatchError(f"{path} was trained with relevancy backend {state['policy']['backend']!r}, "
                                       f"not {backend.name!r}")
-    extractor = RelevancyExtractor(backend, RelevancyConfig(**run["relevancy"]), database_from_state(run["database"]))
+    extractor = RelevancyExtractor(backend, RelevancyConfig.from_dict(run["relevancy"]), database_from_state(run["database"]))
     return Agent(policy, extractor, tuple(run["tasks"]))
 
 

@@ -25,7 +25,7 @@ import torch
 from tqdm.auto import tqdm
 
 from ..io import atomic_torch_save
-from ..models.core import ConfigBase
+from ..config import ConfigBase
 from .data import Example, make_batch
 
 

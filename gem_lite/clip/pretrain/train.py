@@ -25,7 +25,7 @@ import torch
 import torch.nn.functional as F
 from tqdm.auto import tqdm
 
-from ...config import ASSETS_DIR, resolve_device
+from ...config import ASSETS_DIR, ConfigBase, resolve_device
 from .. import tiny_clip
 from ..backends import OPENAI_MEAN, OPENAI_STD
 from .data import (CLASS_COLOUR, CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES,
@@ -34,7 +34,7 @@ from .data import (CLASS_COLOUR, CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, 
 
 
 @dataclass(frozen=True)
-class PretrainConfig:
+class PretrainConfig(ConfigBase):
     """Everything that determines the trained model (saved into the checkpoint's meta).
 
     seed: scenes, crops, init and batch order. steps, batch_size: optimiser steps and crops per step.
