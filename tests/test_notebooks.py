@@ -201,5 +201,5 @@ def test_figure_check_catches_an_undisplayed_figure(tmp_path):
     silent = execute(_tiny_notebook("from matplotlib.figure import Figure\nfig = Figure()\n"
                                     "def quiet_figure(): return fig\n_ = quiet_figure()"), cwd=tmp_path)
     assert figure_problems(silent), "a figure cell without image output was not reported"
-    shown = execute(_tiny_notebook("import gem_lite.viz.training_plots\n" + drawn_bare), cwd=tmp_path)
+    shown = execute(_tiny_notebook("import gem_lite.viz.figures\n" + drawn_bare), cwd=tmp_path)
     assert figure_problems(shown) == [], "a figure of the kit's figure module did not display"
