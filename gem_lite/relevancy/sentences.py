@@ -196,3 +196,17 @@ def parse_sentence(text: str) -> tuple[str, str]:
             raise SentenceError(f"cannot parse {text!r}: the {role} object is missing (got {words!r}); "
                                 f"name it, e.g. 'the red block'.\nAccepted forms:\n{forms()}")
     return pick, place
+
+
+def names(phrase: str, label: str) -> bool:
+    """Does ``phrase`` name an object the scene labels ``label`` (``Environment.register``)?
+
+    Every word of the phrase must be a word of the label, after ``noun_phrase``; a list of colours
+    names each: "red and blue block" names a "red block" and a "blue block". Case is ignored.
+    """
+    words = noun_phrase(phrase.lower()).split(" and ")
+    *colours, last = words
+    last_words = last.split()
+    candidates = [last_words] + [[c, *last_words[1:]] for c in colours]
+    have = set(label.lower().split())
+    return any(set(c) <= have for c in candidates)

@@ -101,6 +101,7 @@ class Environment:
         self.robot = UR5Suction(self.client, tool=self._primitive()[1])  # suction, or the spatula to push
         self.objects: dict[int, tuple[np.ndarray, float]] = {}  # body -> (spawn xy, radius) for free space
         self.movable: set[int] = set()
+        self.labels: dict[int, str] = {}  # body -> what it is in the task's words ("red block"), where named
         self.steps, self.sim_steps, self.failure = 0, 0, None
         self.task.reset(self, self.rng, split)
         self.settled = self.settle()
@@ -157,11 +158,15 @@ class Environment:
         }
 
     # ----- scene building (used by tasks) ----------------------------------------------------
-    def register(self, body: int, radius: float, movable: bool) -> None:
+    def register(self, body: int, radius: float, movable: bool, label: str = "") -> None:
         """Track a task object whose footprint fits in a circle of ``radius`` m around its origin;
-        ``movable`` ones can be suctioned and are waited on when settling."""
+        ``movable`` ones can be suctioned and are waited on when settling. ``label``: what the body
+        is in the task's own words ("red block", "lightest brown block"), the ground truth of what a
+        phrase a person types names (the playground); "" for bodies no phrase names."""
         xy = np.array(p.getBasePositionAndOrientation(body, physicsClientId=self.client)[0][:2])
         self.objects[body] = (xy, radius)  # scenes are built before any physics step: xy is fixed
+        if label:
+            self.labels[body] = label
         if movable:
             self.movable.add(body)
             # Resting bodies may sleep (contacts wake them): a resting movable bowl is a compound of

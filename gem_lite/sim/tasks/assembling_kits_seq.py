@@ -107,16 +107,16 @@ class AssemblingKitsSeq(Task):
         holes_xy = kit_to_world(kit_xy, kit_yaw, HOLE_XY)
         hole_yaws = rng.uniform(0, 2 * np.pi, N_OBJECTS)
         holes = []
-        for sid, xy, yaw in zip(shape_ids, holes_xy, hole_yaws):
-            holes.append(add_hole(env.client, int(sid), (*xy, KIT_SIZE[2]), float(yaw)))  # on the plate's top
-            env.register(holes[-1], circumradius(int(sid)), movable=False)
         words = spatial_words(holes_xy, shape_ids)
+        for sid, xy, yaw, word in zip(shape_ids, holes_xy, hole_yaws, words):
+            holes.append(add_hole(env.client, int(sid), (*xy, KIT_SIZE[2]), float(yaw)))  # on the plate's top
+            env.register(holes[-1], circumradius(int(sid)), movable=False, label=f"{word}{SHAPE_NAMES[sid]} hole")
 
         objects = []
         for sid, color in zip(shape_ids, colors):
             xy, yaw = env.random_pose(SHAPE_FOOTPRINT, rng)
             objects.append(add_shape(env.client, int(sid), rgba(color), (*xy, SHAPE_HEIGHT / 2), yaw))
-            env.register(objects[-1], circumradius(int(sid)), movable=True)
+            env.register(objects[-1], circumradius(int(sid)), movable=True, label=f"{color} {SHAPE_NAMES[sid]}")
 
         self.max_steps = N_OBJECTS
         self.goals = [Goal(

@@ -67,13 +67,13 @@ class PackingBoxesPairs(Task):
             # Slot centre in the container frame, whose origin is the container's centre.
             centre = (lo + hi) / 2 - np.array([zone_size[0] / 2, zone_size[1] / 2, HEIGHT / 2])
             slots.append(Target(tuple(local_to_world(zone_pos, zone_yaw, centre)), zone_yaw))
-            boxes.append(self._spawn_box(env, rng, size, rgba(relevant[int(rng.integers(len(relevant)))])))
+            boxes.append(self._spawn_box(env, rng, size, relevant[int(rng.integers(len(relevant)))]))
             points.append(box_points(size))
 
         others = [c for c in palette if c not in relevant]
         for _ in range(N_DISTRACTORS):
             lo, hi = leaves[int(rng.integers(len(leaves)))]
-            self._spawn_box(env, rng, hi - lo, rgba(others[int(rng.integers(len(others)))]))
+            self._spawn_box(env, rng, hi - lo, others[int(rng.integers(len(others)))])
 
         zone = Zone(zone_pose, tuple(zone_size[:2]), zmax=ZONE_ZMAX)
         n = len(boxes)
@@ -85,10 +85,10 @@ class PackingBoxesPairs(Task):
         self.colors = {"pick": relevant}
 
     @staticmethod
-    def _spawn_box(env, rng: np.random.Generator, size: np.ndarray, color) -> int:
+    def _spawn_box(env, rng: np.random.Generator, size: np.ndarray, color: str) -> int:
         """A 0.1 kg box of ``size`` (3,) m at a random free place on the table."""
         side, radius = spawn_footprint(size)
         xy, yaw = env.random_pose(side, rng)
-        body = add_box(env.client, tuple(size), color, (*xy, size[2] / 2), yaw, mass=0.1)
-        env.register(body, radius, movable=True)
+        body = add_box(env.client, tuple(size), rgba(color), (*xy, size[2] / 2), yaw, mass=0.1)
+        env.register(body, radius, movable=True, label=f"{color} block")
         return body

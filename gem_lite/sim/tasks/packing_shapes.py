@@ -46,7 +46,7 @@ class PackingShapes(Task):
         for sid, color in zip(shape_ids, colors):
             obj_xy, obj_yaw = env.random_pose(SHAPE_FOOTPRINT, rng)
             objects.append(add_shape(env.client, int(sid), color_rgba(color), (*obj_xy, SHAPE_HEIGHT / 2), obj_yaw))
-            env.register(objects[-1], circumradius(int(sid)), movable=True)
+            env.register(objects[-1], circumradius(int(sid)), movable=True, label=f"{color} {SHAPE_NAMES[sid]}")
 
         zone = Zone(box_pose, size)
         self.max_steps = 1

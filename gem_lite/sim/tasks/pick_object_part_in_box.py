@@ -70,7 +70,8 @@ class PickObjectPartInBox(Task):
         mugs = [self._spawn_mug(env, rng, c) for c in colors[:1 + N_DISTRACTOR_MUGS]]
         for color in colors[1 + N_DISTRACTOR_MUGS:]:
             bxy, yaw = env.random_pose(BLOCK_FOOTPRINT, rng)
-            env.register(add_block(env.client, rgba(color), (*bxy, 0.02), yaw), BLOCK_RADIUS, movable=True)
+            env.register(add_block(env.client, rgba(color), (*bxy, 0.02), yaw), BLOCK_RADIUS, movable=True,
+                         label=f"{color} block")
 
         self.goals = [Goal(
             objects=(mugs[0],), symmetries=(0.0,), targets=(target,), matches=np.ones((1, 1), dtype=bool),
@@ -92,5 +93,5 @@ class PickObjectPartInBox(Task):
     def _spawn_mug(env, rng: np.random.Generator, color: str) -> int:
         mxy, yaw = env.random_pose(MUG_SPAWN_RADIUS * np.sqrt(2), rng)
         body = add_mug(env.client, rgba(color), (*mxy, 0.0), yaw)
-        env.register(body, MUG_SPAWN_RADIUS, movable=True)
+        env.register(body, MUG_SPAWN_RADIUS, movable=True, label=f"{color} mug")
         return body

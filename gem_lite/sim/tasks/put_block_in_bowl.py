@@ -38,22 +38,23 @@ class PutBlockInBowl(Task):
         for _ in range(n_bowls):
             xy, yaw = env.random_pose(BOWL_FOOTPRINT, rng)
             bowls.append((add_bowl(env.client, rgba(place_color), (*xy, 0.0), yaw, fixed=True), xy, yaw))
-            env.register(bowls[-1][0], BOWL_RADIUS, movable=False)
+            env.register(bowls[-1][0], BOWL_RADIUS, movable=False, label=f"{place_color} bowl")
         blocks = []
         for _ in range(n_blocks):
             xy, yaw = env.random_pose(BLOCK_FOOTPRINT, rng)
             blocks.append(add_block(env.client, rgba(pick_color), (*xy, 0.02), yaw))
-            env.register(blocks[-1], BLOCK_RADIUS, movable=True)
+            env.register(blocks[-1], BLOCK_RADIUS, movable=True, label=f"{pick_color} block")
 
         # Distractors: colours cycle through the palette minus the two goal colours, in dict order.
         others = [c for c in COLORS if c not in (pick_color, place_color)]
         for i in range(6):
             is_block = rng.random() < 0.5
             xy, yaw = env.random_pose(BLOCK_FOOTPRINT if is_block else BOWL_FOOTPRINT, rng)
-            color = rgba(others[i % len(others)])
-            body = add_block(env.client, color, (*xy, 0.02), yaw) if is_block else \
-                add_bowl(env.client, color, (*xy, 0.0), yaw, fixed=False)
-            env.register(body, BLOCK_RADIUS if is_block else BOWL_RADIUS, movable=True)
+            name = others[i % len(others)]
+            body = add_block(env.client, rgba(name), (*xy, 0.02), yaw) if is_block else \
+                add_bowl(env.client, rgba(name), (*xy, 0.0), yaw, fixed=False)
+            env.register(body, BLOCK_RADIUS if is_block else BOWL_RADIUS, movable=True,
+                         label=f"{name} {'block' if is_block else 'bowl'}")
 
         self.max_steps = n_blocks + 1
         self.goals = [Goal(

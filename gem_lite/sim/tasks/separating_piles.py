@@ -62,7 +62,7 @@ class SeparatingPiles(Task):
         for color in zone_colors:
             xy, yaw = self._zone_pose(env, rng, zones)
             zone_bodies.append(add_visual_bars(env.client, rgba(color), (*xy, 0.0), yaw, outline_bars()))
-            env.register(zone_bodies[-1], ZONE_SIZE / np.sqrt(2), movable=False)
+            env.register(zone_bodies[-1], ZONE_SIZE / np.sqrt(2), movable=False, label=f"{color} square")
             zones.append(Zone(Target((*xy, 0.0), yaw), (ZONE_SIZE, ZONE_SIZE)))
         target = int(rng.integers(2))
         zone, zone_body = zones[target], zone_bodies[target]
@@ -71,7 +71,7 @@ class SeparatingPiles(Task):
         for _ in range(N_BLOCKS):  # as in the benchmark: no free-space check, overlaps pop apart
             xy = (rng.uniform(*PILE_X), rng.uniform(*PILE_Y))
             body = add_small_block(env.client, rgba(block_color), (*xy, SMALL_BLOCK_SIZE), rng.uniform(0, 2 * np.pi))
-            env.register(body, SMALL_BLOCK_SIZE / np.sqrt(2), movable=True)
+            env.register(body, SMALL_BLOCK_SIZE / np.sqrt(2), movable=True, label=f"{block_color} block")
             blocks.append(body)
 
         self.max_steps = 20

@@ -46,15 +46,16 @@ class StackBlockPyramidSeq(Task):
         stand_pos = (*xy, 0.0025)
         browns = [BROWNS[b] + (1.0,) for b in ("lightbrown", "brown", "darkbrown")]
         tiles = add_stacking_stand(env.client, stand_pos, stand_yaw, browns)
-        for tile, y in zip(tiles, STAND_TILE_Y):  # the middle tile's circle covers the whole stand
-            env.register(tile, radius if y == 0 else 0.0, movable=False)
+        for tile, y, shade in zip(tiles, STAND_TILE_Y, ("lightest", "middle", "darkest")):
+            # the middle tile's circle covers the whole stand; labels: the place phrases' words
+            env.register(tile, radius if y == 0 else 0.0, movable=False, label=f"{shade} brown block")
 
         colors = [str(c) for c in rng.permutation(split_colors(self.variant, split))[:6]]
         blocks = []
         for color in colors:
             bxy, yaw = env.random_pose(BLOCK_FOOTPRINT, rng)
             blocks.append(add_block(env.client, rgba(color), (*bxy, 0.02), yaw))
-            env.register(blocks[-1], BLOCK_RADIUS, movable=True)
+            env.register(blocks[-1], BLOCK_RADIUS, movable=True, label=f"{color} block")
 
         names = {f"c{i}": c for i, c in enumerate(colors)}
         self.goals = [Goal(

@@ -62,7 +62,7 @@ def spawn_container(env, rng: np.random.Generator, size) -> tuple[int, Target]:
     xy, yaw = env.random_pose(side, rng)
     pose = Target((float(xy[0]), float(xy[1]), size[2] / 2), yaw)
     body = add_container(env.client, size, BROWNS["brown"] + (1.0,), pose.position, yaw)
-    env.register(body, radius, movable=False)
+    env.register(body, radius, movable=False, label="brown box")
     return body, pose
 
 

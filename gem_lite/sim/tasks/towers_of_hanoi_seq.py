@@ -51,15 +51,15 @@ class TowersOfHanoiSeq(Task):
         stand_pos = (*xy, 0.005)
         browns = [BROWNS[b] + (1.0,) for b in ("lightbrown", "brown", "darkbrown")]
         stands = add_hanoi_stand(env.client, stand_pos, yaw, browns)
-        for body, y in zip(stands, HANOI_ROD_Y):  # the middle one's circle covers the whole stand
-            env.register(body, radius if y == 0 else 0.0, movable=False)
+        for body, y, name in zip(stands, HANOI_ROD_Y, ROD_NAMES):  # the middle one's circle covers the stand
+            env.register(body, radius if y == 0 else 0.0, movable=False, label=name)
         rods = [local_to_world(stand_pos, yaw, (0, y, HANOI_ROD[2])) for y in HANOI_ROD_Y]
 
         colors = [str(c) for c in rng.choice(split_colors(self.variant, split), size=3, replace=False)]
         rings = []
         for outer, color, dz in zip(RING_OUTER, colors, RING_START_Z):
             rings.append(add_ring(env.client, outer, rgba(color), (rods[0][0], rods[0][1], rods[0][2] + dz), yaw))
-            env.register(rings[-1], outer, movable=True)
+            env.register(rings[-1], outer, movable=True, label=f"{color} ring")
 
         self.goals = [Goal(
             objects=(rings[ring],), symmetries=(0.0,), targets=(Target(tuple(rods[rod]), 0.0),),
