@@ -120,3 +120,63 @@ def test_the_widget_shell_forwards_edits_to_the_callbacks(pg):
     app.instruction.value = "put the yellow blocks in a purple bowl"
     assert (pg.pick_phrase, pg.place_phrase) == ("yellow block", "purple bowl")
     assert (app.pick.value, app.place.value) == ("yellow block", "purple bowl")
+
+
+def _yaw(pg, body) -> float:
+    return quat_to_yaw(p.getBasePositionAndOrientation(body, physicsClientId=pg.env.client)[1])
+
+
+def test_turn_object_turns_the_object_the_pick_phrase_names(pg):
+    red, goal = bodies_of_color(pg, "red"), pg.info["pick_bodies"][0]
+    assert pg.set_phrases("red block", "purple bowl"), pg.error
+    yaws = {b: _yaw(pg, b) for b in (*red, goal)}
+    assert pg.rotate_object(90), pg.error
+    assert pg.turned in red
+    assert abs(np.angle(np.exp(1j * (_yaw(pg, pg.turned) - yaws[pg.turned] - np.pi / 2)))) < 1e-4
+    assert _yaw(pg, goal) == pytest.approx(yaws[goal], abs=1e-9)  # the scene's own goal block stays
+    assert "'red block' turned 90 deg" in pg.status
+    assert pg.set_phrases("blue block", "brown bowl") and pg.rotate_object(45), pg.error
+    assert pg.turned == goal and _yaw(pg, next(iter(red))) == pytest.approx(yaws[next(iter(red))], abs=1e-6)
+
+
+def _act(pg, pick_body, place_xy):
+    """Run the playground's action with the decision's action replaced by a given pick and place."""
+    import dataclasses
+
+    from gem_lite.perception.action import Action, Pose
+
+    pos = p.getBasePositionAndOrientation(pick_body, physicsClientId=pg.env.client)[0]
+    action = Action(pick=Pose((pos[0], pos[1], pos[2] + 0.02), 0.0), place=Pose((*place_xy, 0.06), 0.0))
+    pg.decision = dataclasses.replace(pg.decision, action=action)
+    assert pg.run_action(), pg.error
+
+
+def test_the_status_reports_what_was_typed_apart_from_the_task_reward(pg):
+    red = sorted(bodies_of_color(pg, "red"))
+    purple = sorted(bodies_of_color(pg, "purple"))
+    assert pg.set_phrases("red block", "purple bowl"), pg.error
+    bowl_xy = p.getBasePositionAndOrientation(purple[0], physicsClientId=pg.env.client)[0][:2]
+    _act(pg, red[0], bowl_xy)
+    assert pg.outcome.moved == (red[0],) and pg.outcome.placed == (red[0],), pg.status
+    assert "ended on the 'purple bowl'" in pg.status
+    assert "scene's own task" in pg.status and "step reward 0.00" in pg.status  # blue blocks, brown bowl
+
+
+def test_the_typed_outcome_fails_when_the_object_lands_elsewhere(pg):
+    """Control: the same red block carried to an empty spot of the table is not 'on the purple bowl'."""
+    red = sorted(bodies_of_color(pg, "red"))
+    assert pg.set_phrases("red block", "purple bowl"), pg.error
+    pos = p.getBasePositionAndOrientation(red[0], physicsClientId=pg.env.client)[0]
+    _act(pg, red[0], (pos[0], pos[1] + (0.1 if pos[1] < 0 else -0.1)))
+    assert pg.outcome.moved == (red[0],) and pg.outcome.placed == (), pg.status
+    assert "not on a 'purple bowl'" in pg.status
+
+
+def test_a_phrase_that_names_nothing_in_the_scene_gets_one_notice(pg):
+    assert pg.set_phrases("white block", "cyan bowl"), pg.error
+    notices = [n for n in pg.notes if n.startswith("nothing in this scene")]
+    assert len(notices) == 2 and "'white block'" in notices[0] and "'cyan bowl'" in notices[1]
+    assert len(pg.notes) == len(set(pg.notes))
+    assert pg.set_phrases("blue block", "brown bowl") and not any(n.startswith("nothing") for n in pg.notes)
+    assert pg.set_phrases("white block", "brown bowl")
+    assert not pg.rotate_object(30) and "no movable object in this scene is a 'white block'" in pg.error

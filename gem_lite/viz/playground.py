@@ -7,9 +7,14 @@ widgets. Tests drive the callbacks directly (no frontend needed).
 
     pg = Playground(agent, "put-block-in-bowl-seen-colors", seed=10001, split="test")
     pg.set_phrases("green block", "red bowl")   # recompute R^pick, R^place and both action maps
-    pg.rotate_object(45)                        # turn the picked object 45 deg about world z
+    pg.rotate_object(45)                        # turn the object the pick phrase names 45 deg about z
     pg.run_action()                             # execute the argmax action in pybullet
-    pg.relevancy_png, pg.actions_png, pg.scene_html, pg.error, pg.status
+    pg.relevancy_png, pg.actions_png, pg.scene_html, pg.error, pg.status, pg.outcome
+
+What the phrases name is read from the scene's labels (``Environment.register``): the object the
+pick phrase names is the one "turn object" turns, a phrase that names nothing in the scene gets a
+notice, and after an action ``outcome`` says whether an object the pick phrase names ended on a
+body the place phrase names, apart from the scene's own task reward.
 
 Bad input (an empty phrase, an unknown task, an over episode) never raises out of a callback: the
 message lands in ``pg.error`` and the previous maps stay on screen.
@@ -26,12 +31,30 @@ import pybullet as p
 
 from ..perception.geometry import quat_to_yaw, yaw_to_quat
 from ..relevancy.language import parse_instruction
+from ..relevancy.sentences import names
 from ..sim.env import Environment
 from ..sim.rollout import seed_everything
 from ..sim.tasks import make_task
 from ..training.agent import Agent, load_agent
 from .recorder import MeshcatRecorder
 from .figures.training import action_maps_figure, relevancy_figure, to_png
+
+
+@dataclass(frozen=True)
+class TypedOutcome:
+    """Did the last action do what was typed? moved: bodies the pick phrase names that moved more
+    than 1 cm; placed: those of them that ended on a body the place phrase names."""
+
+    pick: str
+    place: str
+    moved: tuple[int, ...]
+    placed: tuple[int, ...]
+
+    def __str__(self) -> str:
+        if not self.moved:
+            return f"typed: no '{self.pick}' moved"
+        where = f"on the '{self.place}'" if self.placed else f"not on a '{self.place}'"
+        return f"typed: {len(self.moved)} '{self.pick}' moved, {len(self.placed) or 'none'} ended {where}"
 
 
 @dataclass
@@ -65,7 +88,9 @@ class Playground:
         self.last_step: StepResult | None = None
         self.relevancy_png = self.actions_png = b""
         self.scene_html = ""
-        self._base_pose = None  # (body, position, yaw) of the picked object at reset
+        self._rest: dict[int, tuple] = {}  # body -> (position, yaw) at reset, for turning objects
+        self.turned: int | None = None  # the body "turn object" last turned
+        self.outcome: TypedOutcome | None = None  # of the last action, for the typed phrases
         if not self.set_task_seed(task, seed, split):
             raise ValueError(self.error)
 
@@ -80,9 +105,8 @@ class Playground:
             obs, info = self.env.reset(task, int(seed), split_)
             self.task, self.seed, self.split = task, int(seed), split_
             self.obs, self.info, self.last_step, self.angle_deg = obs, info, None, 0.0
-            body = info["pick_bodies"][0]
-            pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.env.client)
-            self._base_pose = (body, pos, quat_to_yaw(quat))
+            self.turned, self.outcome = None, None
+            self._rest = {b: (self._position(b), self._yaw(b)) for b in self.env.movable}
             goals = parse_instruction(info["instruction"], task)
             self.pick_phrase, self.place_phrase = goals.pick, goals.place
             self._recompute(scene=True)
@@ -116,10 +140,11 @@ class Playground:
             if self.last_step is not None:
                 raise RuntimeError("the scene has changed since the reset (an action ran); "
                                    "choose a task and seed again to rotate the object")
-            body, pos, yaw = self._base_pose
-            p.resetBasePositionAndOrientation(body, pos, yaw_to_quat(yaw + np.deg2rad(degrees)),
-                                              physicsClientId=self.env.client)
-            self.angle_deg = float(degrees)
+            body = self.selected_object()
+            if self.turned is not None and self.turned != body:  # one object turned at a time
+                self._pose(self.turned, 0.0)
+            self._pose(body, float(degrees))
+            self.turned, self.angle_deg = body, float(degrees)
             self.obs, self.info = self.env.render(), self.env.info()
             self._recompute(scene=True)
         return self._guard(apply)
@@ -129,6 +154,7 @@ class Playground:
         def apply():
             if self.env.done:
                 raise RuntimeError("this episode is over; choose a task and seed to start a new one")
+            before = {b: self._position(b) for b in self._named(self.pick_phrase)}
             recorder = MeshcatRecorder(self.env.client, fps=self.env.config.hz / self.env.config.frame_every)
             recorder.capture()
             self.env.frame_callbacks.append(recorder.capture)
@@ -140,26 +166,43 @@ class Playground:
             self.scene_html = recorder.to_html(title=f"gem_lite playground: {self.task} seed {self.seed}")
             self.obs, self.info = obs, info
             self.last_step = StepResult(float(reward), float(info["total_reward"]), info["failure"], bool(done))
+            self.outcome = self._typed_outcome(before)
             self._recompute()
         return self._guard(apply)
 
     # ----- derived ---------------------------------------------------------------------------
     @property
     def status(self) -> str:
-        """One line for the app: the scene, the phrases, the last step's result."""
+        """One line for the app: the scene, the phrases, what the last step did for the typed phrases
+        and, labelled apart, the scene's own task reward."""
         line = f"{self.task} seed {self.seed} ({self.split}): pick '{self.pick_phrase}', place '{self.place_phrase}'"
         if self.angle_deg:
-            line += f", object turned {self.angle_deg:.0f} deg"
+            line += f", '{self.env.labels.get(self.turned, 'object')}' turned {self.angle_deg:.0f} deg"
         if self.last_step is not None:
             s = self.last_step
-            line += f" | last step reward {s.reward:.2f}, total {s.total_reward:.2f}"
+            line += f" | {self.outcome}" if self.outcome else ""
+            line += (f" | scene's own task ('{self.info['instruction']}'): step reward {s.reward:.2f}, "
+                     f"total {s.total_reward:.2f}")
             line += f", failed: {s.failure}" if s.failure else ""
             line += ", episode done" if s.done else ""
         return line
 
     def pick_object_cells(self) -> np.ndarray:
-        """(H, W) bool: cells of the top-down map showing the picked object (segmentation)."""
-        return self.obs.top_down.segmentation == self._base_pose[0]
+        """(H, W) bool: cells of the top-down map showing the object the pick phrase selects."""
+        return self.obs.top_down.segmentation == self.selected_object()
+
+    def selected_object(self) -> int:
+        """The movable body the pick phrase names (the turned one while it still qualifies; of
+        several, the one under the fused pick relevancy's argmax, else the first by id)."""
+        named = [b for b in self._named(self.pick_phrase) if b in self._rest]
+        if self.turned in named:
+            return self.turned
+        u, v = np.unravel_index(np.argmax(self.decision.relevancy.pick.fused), self.obs.top_down.segmentation.shape)
+        under = int(self.obs.top_down.segmentation[u, v])
+        if named:
+            return under if under in named else named[0]
+        raise ValueError(f"no movable object in this scene is a '{self.pick_phrase}': name one of "
+                         f"{sorted(set(self.env.labels[b] for b in self._rest if b in self.env.labels))}")
 
     def close(self) -> None:
         if self._own_env:
@@ -175,11 +218,46 @@ class Playground:
                 fn()
             except (ValueError, RuntimeError, KeyError, IndexError) as err:
                 self.error = f"{type(err).__name__}: {err}"
-        self.notes = [str(w.message) for w in caught]
+        self.notes = list(dict.fromkeys(str(w.message) for w in caught))  # each warning once
         return self.error is None
+
+    def _named(self, phrase: str) -> list[int]:
+        """Bodies of the scene the phrase names, by their labels (ids ascending)."""
+        return sorted(b for b, label in self.env.labels.items() if names(phrase, label))
+
+    def _position(self, body: int) -> np.ndarray:
+        return np.array(p.getBasePositionAndOrientation(body, physicsClientId=self.env.client)[0])
+
+    def _yaw(self, body: int) -> float:
+        return quat_to_yaw(p.getBasePositionAndOrientation(body, physicsClientId=self.env.client)[1])
+
+    def _pose(self, body: int, degrees: float) -> None:
+        """Put ``body`` back at its reset position, turned ``degrees`` about world z from its reset yaw."""
+        position, yaw = self._rest[body]
+        p.resetBasePositionAndOrientation(body, position, yaw_to_quat(yaw + np.deg2rad(degrees)),
+                                          physicsClientId=self.env.client)
+
+    def _on(self, body: int, place: int) -> bool:
+        """``body``'s origin is over ``place``: inside its axis-aligned footprint, or within the task's
+        position tolerance of its origin (a hole or a tile may be smaller than what goes on it)."""
+        xy = self._position(body)[:2]
+        lo, hi = (np.array(c[:2]) for c in p.getAABB(place, physicsClientId=self.env.client))
+        near = np.linalg.norm(xy - self._position(place)[:2]) <= type(self.env.task).pos_eps
+        return bool(near or ((lo <= xy) & (xy <= hi)).all())
+
+    def _typed_outcome(self, before: dict[int, np.ndarray]) -> TypedOutcome:
+        places = self._named(self.place_phrase)
+        moved = tuple(b for b, xyz in before.items() if np.linalg.norm(self._position(b) - xyz) > 0.01)
+        placed = tuple(b for b in moved if any(self._on(b, q) for q in places if q != b))
+        return TypedOutcome(self.pick_phrase, self.place_phrase, moved, placed)
 
     def _recompute(self, scene: bool = False) -> None:
         self.decision = self.agent.decide_phrases(self.obs, self.pick_phrase, self.place_phrase, show_relevancy=True)
+        if self.env.labels:  # the scene says what its bodies are: tell when a phrase names none of them
+            for role, phrase in (("pick", self.pick_phrase), ("place", self.place_phrase)):
+                if not self._named(phrase):
+                    warnings.warn(f"nothing in this scene is a '{phrase}' (the {role} phrase): the {role} map "
+                                  f"can only show what looks most like it")
         colormap = self.obs.top_down.colormap
         self.relevancy_png = to_png(relevancy_figure(colormap, self.decision.relevancy,
                                                      f"relevancy maps, seed {self.seed}"))
@@ -295,4 +373,4 @@ class PlaygroundApp:
         self.status.value = text
 
 
-__all__ = ["Playground", "PlaygroundApp", "StepResult", "iframe", "train_small_agent"]
+__all__ = ["Playground", "PlaygroundApp", "StepResult", "TypedOutcome", "iframe", "train_small_agent"]
