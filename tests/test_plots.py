@@ -108,6 +108,7 @@ def test_task_gallery_draws_one_titled_map_per_task():
     fig = figures.plot_task_gallery(tops, [f"task {i}: do thing {i}" for i in range(7)], ncols=4)
     drawn = [ax for ax in fig.axes if ax.images]
     assert len(fig.axes) == 8 and len(drawn) == 7  # a 2 x 4 grid, the last panel empty
+    assert [ax.get_visible() for ax in fig.axes] == [True] * 7 + [False]  # and not drawn as an empty frame
     assert [ax.get_title() for ax in drawn] == [f"task {i}: do thing {i}" for i in range(7)]
     assert drawn[3].images[0].get_array()[0, 0, 0] == 120
 

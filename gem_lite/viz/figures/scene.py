@@ -58,6 +58,8 @@ def plot_task_gallery(tops: Sequence, titles: Sequence[str], ncols: int = 5):
         ax.set_title(textwrap.fill(title, 28), fontsize=8)
     for ax in axes.flat:
         _clean(ax)
+    for ax in axes.flat[len(tops):]:  # nine tasks on a 5-wide grid: no empty tenth frame
+        ax.set_visible(False)
     fig.tight_layout()
     return fig
 
