@@ -79,13 +79,16 @@ class RelevancyConfig(ConfigBase):
 
 @dataclass
 class PhraseMaps:
-    """Maps of one phrase, each (H, W) float32 in [0, 1] (visual None on a retrieval miss)."""
+    """Maps of one phrase, each (H, W) float32 in [0, 1] (visual None on a retrieval miss).
+    peak_cosine: the largest raw cosine of Eq. 1 before smoothing and min-max normalisation, the
+    scale the [0, 1] maps hide (a map of a phrase that matches nothing looks just as confident)."""
 
     phrase: str
     textual: np.ndarray
     visual: np.ndarray | None
     fused: np.ndarray
     retrieval: Retrieval | None = None
+    peak_cosine: float = float("nan")
 
 
 @dataclass
@@ -198,7 +201,9 @@ class RelevancyExtractor:
     def textual_map(self, obs: Observation, phrase: str, multi_view: bool | None = None) -> np.ndarray:
         """R_text: (H, W) float32 in [0, 1]."""
         multi = self.config.multi_view if multi_view is None else multi_view
-        raw = self.textual_raw(obs, phrase, multi)
+        return self._normalise_textual(self.textual_raw(obs, phrase, multi), multi)
+
+    def _normalise_textual(self, raw: np.ndarray, multi: bool) -> np.ndarray:
         # smoothing corrects the multi-view projection's offsets only (single view: no offsets, and
         # measured it drew the pick peak to larger blobs: val 75 % -> 25 %)
         return normalize_map(smooth_map(raw, self.config.smooth_sigma) if multi else raw)
@@ -218,10 +223,13 @@ class RelevancyExtractor:
 
     def phrase_maps(self, obs: Observation, phrase: str, multi_view: bool | None = None) -> PhraseMaps:
         """Textual, visual and fused maps of one phrase (multi_view: override the config)."""
-        textual = self.textual_map(obs, phrase, multi_view)
+        multi = self.config.multi_view if multi_view is None else multi_view
+        raw = self.textual_raw(obs, phrase, multi)
+        textual = self._normalise_textual(raw, multi)
         visual, hit = self.visual_map(obs, phrase)
         fused = fuse_relevancy(textual, visual, self.config.text_visual_ratio)  # w R_text + (1 - w) R_visual
-        return PhraseMaps(phrase, textual, visual, fused, hit)
+        peak = float(np.nanmax(raw)) if np.isfinite(raw).any() else float("nan")
+        return PhraseMaps(phrase, textual, visual, fused, hit, peak)
 
     def maps(self, obs: Observation, pick_phrase: str, place_phrase: str) -> RelevancyMaps:
         """R^p and R^q for one observation (see RelevancyMaps)."""

@@ -153,17 +153,20 @@ def action_maps_figure(colormap, decisions: dict, suptitle: str = "") -> Figure:
 
 
 def relevancy_figure(colormap, relevancy, suptitle: str = "") -> Figure:
-    """Rows pick / place; columns: scene, textual, visual (blank on a retrieval miss), fused."""
+    """Rows pick / place; columns: scene, textual (titled with its raw peak cosine), visual (with the
+    retrieved crop's phrase and score; blank on a retrieval miss), fused; maps in [0, 1]."""
     fig = Figure(figsize=(8, 7.6))
     axes = fig.subplots(2, 4)
     for row, (role, maps) in enumerate((("pick", relevancy.pick), ("place", relevancy.place))):
         show_map(axes[row, 0], colormap, f"{role}: '{maps.phrase}'")
-        for col, (name, m) in enumerate((("textual", maps.textual), ("visual", maps.visual),
-                                         ("fused", maps.fused)), start=1):
+        hit = maps.retrieval
+        titles = (f"textual, max cos {maps.peak_cosine:.2f}",  # the raw scale behind the [0, 1] map
+                  "visual" if hit is None else f"visual: crop '{hit.phrase}' ({hit.score:.2f})", "fused")
+        for col, (name, m) in enumerate(zip(titles, (maps.textual, maps.visual, maps.fused)), start=1):
             ax = axes[row, col]
             ax.set_axis_off()
             if m is None:
-                ax.set_title(f"{name}: no crop retrieved", fontsize=9)
+                ax.set_title("visual: no crop retrieved", fontsize=9)
                 continue
             ax.imshow(m, origin="lower", cmap="viridis", vmin=0, vmax=1)
             u, v = np.unravel_index(np.argmax(m), m.shape)
