@@ -360,12 +360,12 @@ def test_smoothing_moves_an_off_centre_peak_to_the_mass_and_keeps_nan():
     np.testing.assert_allclose(smooth_map(np.full((8, 9), 0.4), 2.0), 0.4, atol=1e-6)  # constant stays
 
 
-def test_peak_cosine_keeps_the_scale_the_normalised_map_hides(obs):
+def test_peak_cosine_keeps_the_scale_the_normalised_map_hides():
     """With the colour fake, crops over the red square score near cos = 1 against "red block" (less the
-    spread of P^-1), while a phrase with no colour it knows scores at most 0.3 / |(x, 0.3)| <= 0.29
-    anywhere; both [0, 1] maps peak at 1."""
-    cfg = RelevancyConfig(multi_view=False, view_patch_size=16, view_stride=8)
-    ex = RelevancyExtractor(ColourCLIP(), cfg)
-    named, nothing = ex.phrase_maps(obs, "red block"), ex.phrase_maps(obs, "purple block")
+    spread of P^-1); in a scene with no green, "green block" scores at most 0.3 / 1.044 = 0.29 on any crop
+    (the table's own embedding); yet both [0, 1] maps peak at 1."""
+    scene = make_obs(squares=SQUARES[:2])  # red and blue only
+    ex = RelevancyExtractor(ColourCLIP(), RelevancyConfig(multi_view=False))
+    named, nothing = ex.phrase_maps(scene, "red block"), ex.phrase_maps(scene, "green block")
     assert named.textual.max() == pytest.approx(1.0) and nothing.textual.max() == pytest.approx(1.0)
     assert named.peak_cosine > 0.6 and nothing.peak_cosine < 0.29
