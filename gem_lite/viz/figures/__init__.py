@@ -13,6 +13,6 @@ from .relevancy import (plot_crop_gallery, plot_crop_sources, plot_maps, plot_pa
                         plot_rates, plot_retrieval, plot_sweeps)
 from .models import plot_action_map, plot_argmax_track, plot_errors, plot_kernel_stack, plot_report_bars
 from .training import (action_maps_figure, augmentation_figure, draw_action_map, draw_labels, draw_pose,
-                       draw_sample, learning_curve_figure, map_argmax, relevancy_figure,
+                       draw_sample, language_kernels_figure, learning_curve_figure, map_argmax, relevancy_figure,
                        sample_efficiency_figure, scores_figure, show_map, to_png)
 

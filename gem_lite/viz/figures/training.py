@@ -121,6 +121,35 @@ def learning_curve_figure(history: list[dict], window: int = 10, title: str = ""
     return fig
 
 
+def language_kernels_figure(kernels: dict[str, np.ndarray], every: int = 4) -> Figure:
+    """psi(l) of a trained pick module for several phrases, on one colour scale.
+
+    kernels: {phrase: (n, C, k, k) kappa(l) stack}. Rows: one per phrase, then (for two phrases) their
+    difference; columns: every ``every``-th rotation bin (channels 0-2 as RGB, ``style.to_rgb``).
+    """
+    from .style import to_rgb
+
+    names = list(kernels)
+    stacks = [np.asarray(kernels[p]) for p in names]
+    rows = stacks + ([stacks[0] - stacks[1]] if len(stacks) == 2 else [])
+    titles = [f"'{p}'" for p in names] + ([f"'{names[0]}' - '{names[1]}'"] if len(stacks) == 2 else [])
+    n = stacks[0].shape[0]
+    bins = list(range(0, n, every))
+    lim = max(float(np.abs(r[:, :3]).max()) for r in rows)
+    fig = Figure(figsize=(1.5 * len(bins) + 1.2, 1.6 * len(rows)))
+    axes = np.atleast_2d(fig.subplots(len(rows), len(bins), squeeze=False))
+    for r, (stack, title) in enumerate(zip(rows, titles)):
+        for c, i in enumerate(bins):
+            ax = axes[r, c]
+            ax.imshow(to_rgb(stack[i], lim), origin="lower")
+            ax.set_xticks([]), ax.set_yticks([])
+            if r == 0:
+                ax.set_title(f"bin {i}: {360 * i / n:.0f} deg", fontsize=8)
+        axes[r, 0].set_ylabel(title, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def map_argmax(logits) -> tuple[int, int, int]:
     """(row, column, bin) of the maximum of an (n, H, W) map (tensor or array)."""
     import torch
