@@ -280,6 +280,18 @@ def test_html_animation_reproduces_every_captured_pose(recording):
             np.testing.assert_allclose(_pose([0, 0, 0], quat)[:3, :3], X[:3, :3], atol=1e-6)  # (x, y, z, w)
 
 
+def test_html_frames_the_table(recording):
+    """The page's camera orbits the middle of the workspace (x 0.25-0.75, y -0.5-0.5), from above it;
+    meshcat's default orbits the world origin, where the robot base stands."""
+    commands = decode_commands(recording.to_html())
+    target = [c for c in commands if c["path"] == "/Cameras/default" and c["type"] == "set_transform"]
+    offset = [c for c in commands if c["path"] == "/Cameras/default/rotated/<object>" and c["type"] == "set_property"]
+    assert len(target) == len(offset) == 1
+    x, y, z = np.reshape(target[0]["matrix"], (4, 4)).T[:3, 3]
+    assert (x, y) == (0.5, 0.0) and 0 <= z < 0.1
+    assert offset[0]["property"] == "position" and offset[0]["value"][1] > 0.3  # three.js y is world up
+
+
 def test_html_is_self_contained_deterministic_and_saved_atomically(recording, tmp_path, monkeypatch):
     page = recording.to_html()
     bundle = VIEWER_JS.read_text(encoding="utf-8").replace("</script", "<\\/script")

@@ -148,6 +148,7 @@ class MeshcatRecorder:
             cmds.append(encode_command(SetTransform(_pose_matrix(poses[0, j]), path)))
             if not present[0, j]:
                 cmds.append(encode_command(SetProperty("visible", False, path)))
+        cmds += camera_commands()
         animation = self._animation(poses, present, repetitions)
         if animation.animation.clips:  # nothing moved (or one frame): a still scene, no animation
             cmds.append(encode_command(animation))
@@ -185,6 +186,27 @@ class MeshcatRecorder:
     def save_html(self, path: str | os.PathLike, **kwargs) -> FsPath:
         """Write ``to_html(**kwargs)`` to ``path`` atomically (temp file + rename); returns the path."""
         return atomic_write_bytes(path, self.to_html(**kwargs).encode("utf-8"))
+
+
+CAMERA_TARGET = (0.5, 0.0, 0.05)
+"""World point (metres) the replay's camera orbits: the middle of the workspace (x 0.25-0.75, y -0.5-0.5)."""
+CAMERA_OFFSET = (0.85, 0.0, 0.75)
+"""Camera position relative to the target, world metres: beyond the table's far edge, facing the
+robot, high enough to see into bowls and boxes. meshcat's default camera sits at (3, 1, 1) from the
+origin, where the table fills a tenth of the page."""
+
+
+def camera_commands() -> list[bytes]:
+    """meshcat commands that frame the table: the orbit target, then the camera's offset from it.
+
+    The camera node ``/Cameras/default/rotated`` is turned so that its y axis is world z (three.js is
+    y-up), so a world offset (dx, dy, dz) is (dx, dz, -dy) there.
+    """
+    dx, dy, dz = CAMERA_OFFSET
+    target = np.eye(4)
+    target[:3, 3] = CAMERA_TARGET
+    return [encode_command(SetTransform(target, Path(("Cameras", "default")))),
+            encode_command(SetProperty("position", [dx, dz, -dy], Path(("Cameras", "default", "rotated", "<object>"))))]
 
 
 def _key_frames(values: np.ndarray) -> np.ndarray:
