@@ -40,6 +40,11 @@ from .recorder import MeshcatRecorder
 from .figures.training import action_maps_figure, relevancy_figure, to_png
 
 
+PNG_DPI = 110
+"""Resolution of the app's map PNGs: an 8-inch figure is 880 px, wider than its half of a notebook
+row, so the browser scales it down (sharp) instead of up (blurred, as the former 80 dpi was)."""
+
+
 @dataclass(frozen=True)
 class TypedOutcome:
     """Did the last action do what was typed? moved: bodies the pick phrase names that moved more
@@ -260,11 +265,11 @@ class Playground:
                                   f"can only show what looks most like it")
         colormap = self.obs.top_down.colormap
         self.relevancy_png = to_png(relevancy_figure(colormap, self.decision.relevancy,
-                                                     f"relevancy maps, seed {self.seed}"))
+                                                     f"relevancy maps, seed {self.seed}"), dpi=PNG_DPI)
         a = self.decision.action
         self.actions_png = to_png(action_maps_figure(
             colormap, {"GEM" if self.agent.policy.kind == "gem" else self.agent.policy.kind: self.decision},
-            f"pick yaw {np.rad2deg(a.pick.yaw):.0f} deg, place yaw {np.rad2deg(a.place.yaw):.0f} deg"))
+            f"pick yaw {np.rad2deg(a.pick.yaw):.0f} deg, place yaw {np.rad2deg(a.place.yaw):.0f} deg"), dpi=PNG_DPI)
         if scene:  # a still of the current scene (one frame), replaced by the motion after run_action
             recorder = MeshcatRecorder(self.env.client)
             recorder.capture()
@@ -316,8 +321,10 @@ class PlaygroundApp:
                                    continuous_update=False)
         self.run = w.Button(description="run action", button_style="primary")
         self.status = w.HTML()
-        self.relevancy = w.Image(format="png")
-        self.actions = w.Image(format="png")
+        # half the row each, never wider than the PNG: the browser only scales the images down (sharp)
+        half = w.Layout(width="49%", max_width="fit-content", height="auto", object_fit="contain")
+        self.relevancy = w.Image(format="png", layout=half)
+        self.actions = w.Image(format="png", layout=half)
         self.scene = w.HTML()
 
         self.new_scene.on_click(lambda _: self.on_new_scene())
