@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -106,9 +107,39 @@ def cmd_quickstart(args) -> None:
     quickstart(Path(args.out))
 
 
+def cmd_relevancy(args) -> None:
+    from .relevancy.extractor import RelevancyConfig
+    from .relevancy_report import run_relevancy
+
+    report = run_relevancy(args.task, args.seed, args.instruction, args.backend, args.split, database=args.database,
+                           demos=args.demos, png=args.png, json_path=args.json,
+                           config=RelevancyConfig(multi_view=not args.single_view, unpatchify=args.unpatchify))
+    for role in ("pick", "place"):
+        r = report[role]
+        cells = [f"{k} {r[k]['argmax']} {'ON' if r[k]['on_target'] else 'off'}" for k in ("textual", "visual", "fused")
+                 if r[k] is not None]
+        print(f"{role:5s} {r['phrase']!r}: " + "; ".join(cells))
+    if not args.json:
+        print(json.dumps({k: report[k] for k in ("pick", "place")}, indent=1))
+
+
+def cmd_clip_pretrain(args) -> None:
+    from dataclasses import replace
+
+    from .clip.pretrain.train import PretrainConfig, pretrain
+    from .config import ASSETS_DIR
+
+    overrides = {k: getattr(args, k) for k in ("seed", "steps", "n_scenes", "threads", "max_minutes")
+                 if getattr(args, k) is not None}
+    meta = pretrain(replace(PretrainConfig(), **overrides), out=args.out, device=args.device)
+    m = meta["metrics"]["mixed"]
+    print(f"tiny-sim: {meta['steps_done']} steps in {meta['train_seconds'] / 60:.1f} min; held-out caption "
+          f"accuracy {m['all']:.1%} (seen colours {m['seen_colours']:.1%}, unseen {m['unseen_colours']:.1%}); "
+          f"wrote {args.out or ASSETS_DIR / 'tiny_sim_clip.pt'}")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from . import relevancy_report as tool
-    from .clip.pretrain import train as pretrain
+    from .clip.pretrain.train import PretrainConfig
     from .sim.tasks import task_names
 
     parser = argparse.ArgumentParser(prog="gem-lite", description="GEM teaching kit: simulate, relevancy, train, evaluate.")
@@ -176,8 +207,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/quickstart", help="output folder")
     p.set_defaults(func=cmd_quickstart)
 
-    tool.add_cli(sub)
-    pretrain.add_cli(sub)
+    p = sub.add_parser("relevancy", help="draw and score the relevancy maps of one scene",
+                       description="gem-lite relevancy: draw one scene's textual, visual and fused maps and score "
+                                   "their argmax.")
+    p.add_argument("--task", required=True, help="task name, e.g. put-block-in-bowl-seen-colors")
+    p.add_argument("--seed", type=int, required=True, help="scene seed")
+    p.add_argument("--split", default="test", choices=("train", "val", "test"), help="seed split (default test)")
+    p.add_argument("--instruction", default=None, help="override the task's instruction")
+    p.add_argument("--backend", default="tiny-sim", help="CLIP backend name (default tiny-sim)")
+    p.add_argument("--database", default=None, help="crop database stem (stem.npz + stem.json) for visual maps")
+    p.add_argument("--demos", type=int, default=0, help="build the crop database from N oracle demos instead")
+    p.add_argument("--single-view", action="store_true", help="textual map from the top-down image only (ablation)")
+    p.add_argument("--unpatchify", default="bilinear", choices=("bilinear", "mean"), help="P^-1 (default bilinear)")
+    p.add_argument("--png", default=None, help="write the figure here")
+    p.add_argument("--json", default=None, help="write the per-map argmax report here")
+    p.set_defaults(func=cmd_relevancy)
+
+    d = PretrainConfig()
+    p = sub.add_parser("clip-pretrain", help="retrain the bundled tiny-sim CLIP from a seed (CPU, ~13 min)",
+                       description="Retrain tiny-sim from scratch on the kit's own renders (CPU); writes "
+                                   "the fp16 checkpoint and its model card atomically.")
+    p.add_argument("--seed", type=int, default=None, help=f"seed of scenes, init and batches (default {d.seed})")
+    p.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps})")
+    p.add_argument("--n-scenes", dest="n_scenes", type=int, default=None,
+                   help=f"rendered training scenes (default {d.n_scenes})")
+    p.add_argument("--threads", type=int, default=None, help=f"torch CPU threads (default {d.threads})")
+    p.add_argument("--minutes", dest="max_minutes", type=float, default=None,
+                   help="wall-clock cap on training; stops early (the card records it). Default: none")
+    p.add_argument("--out", default=None, help="checkpoint path (default assets/tiny_sim_clip.pt); the model "
+                                               "card is written beside it")
+    p.add_argument("--device", default="cpu", help="cpu (default, reproducible), cuda or auto")
+    p.set_defaults(func=cmd_clip_pretrain)
     return parser
 
 

@@ -11,9 +11,7 @@ step of N oracle episodes on train seeds (2 events each, ~1 s per demo), otherwi
 """
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 
@@ -158,35 +156,3 @@ def run_relevancy(task: str, seed: int, instruction: str | None = None, backend:
     if json_path:
         atomic_write_json(json_path, report)
     return report
-
-
-def _cli(args) -> int:
-    report = run_relevancy(args.task, args.seed, args.instruction, args.backend, args.split, database=args.database,
-                           demos=args.demos, png=args.png, json_path=args.json,
-                           config=RelevancyConfig(multi_view=not args.single_view, unpatchify=args.unpatchify))
-    for role in ("pick", "place"):
-        r = report[role]
-        cells = [f"{k} {r[k]['argmax']} {'ON' if r[k]['on_target'] else 'off'}" for k in ("textual", "visual", "fused")
-                 if r[k] is not None]
-        print(f"{role:5s} {r['phrase']!r}: " + "; ".join(cells))
-    if not args.json:
-        print(json.dumps({k: report[k] for k in ("pick", "place")}, indent=1))
-    return 0
-
-
-def add_cli(subparsers) -> None:
-    """Register ``relevancy`` on an argparse subparsers object (the lead wires it into gem-lite)."""
-    p = subparsers.add_parser("relevancy", help="draw and score the relevancy maps of one scene",
-                              description=__doc__.split("\n")[0])
-    p.add_argument("--task", required=True, help="task name, e.g. put-block-in-bowl-seen-colors")
-    p.add_argument("--seed", type=int, required=True, help="scene seed")
-    p.add_argument("--split", default="test", choices=("train", "val", "test"), help="seed split (default test)")
-    p.add_argument("--instruction", default=None, help="override the task's instruction")
-    p.add_argument("--backend", default="tiny-sim", help="CLIP backend name (default tiny-sim)")
-    p.add_argument("--database", default=None, help="crop database stem (stem.npz + stem.json) for visual maps")
-    p.add_argument("--demos", type=int, default=0, help="build the crop database from N oracle demos instead")
-    p.add_argument("--single-view", action="store_true", help="textual map from the top-down image only (ablation)")
-    p.add_argument("--unpatchify", default="bilinear", choices=("bilinear", "mean"), help="P^-1 (default bilinear)")
-    p.add_argument("--png", default=None, help="write the figure here")
-    p.add_argument("--json", default=None, help="write the per-map argmax report here")
-    p.set_defaults(func=_cli)

@@ -2,12 +2,12 @@
 bundled checkpoint's caption accuracy on held-out kit renders (fixed seeds)."""
 from __future__ import annotations
 
-import argparse
 
 import numpy as np
 import pytest
 import torch
 
+from gem_lite.cli import build_parser
 from gem_lite.clip import tiny_clip
 from gem_lite.clip.pretrain import train as pretrain
 from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
@@ -199,10 +199,8 @@ def test_sample_batch_is_seeded_and_shaped():
 
 
 def test_pretrain_smoke_writes_checkpoint_and_card(tmp_path):
-    parser = argparse.ArgumentParser()
-    pretrain.add_cli(parser.add_subparsers())
     out = tmp_path / "tiny.pt"
-    args = parser.parse_args(["clip-pretrain", "--steps", "2", "--n-scenes", "2", "--threads", "1",
+    args = build_parser().parse_args(["clip-pretrain", "--steps", "2", "--n-scenes", "2", "--threads", "1",
                               "--out", str(out)])
     cfg = pretrain.PretrainConfig(seed=args.seed or 0, steps=args.steps, n_scenes=args.n_scenes,
                                   n_eval_scenes=1, batch_size=16, threads=1)

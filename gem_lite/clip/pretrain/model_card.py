@@ -97,7 +97,7 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
   load average {load} (1/5/15 min) at the end, shared with other jobs (an idle machine is faster).
   torch {meta['torch']}, {meta['date_utc']} UTC. Final training loss {meta['final_loss']:.3f}.
 - Reproduce: `gem-lite clip-pretrain --seed {cfg['seed']} --steps {cfg['steps']} --n-scenes {cfg['n_scenes']}
-  --threads {cfg['threads']}` (or `python -m gem_lite.clip.pretrain.train clip-pretrain ...`). The same
+  --threads {cfg['threads']}` (or `python -m gem_lite.cli clip-pretrain ...`). The same
   seed gives the same scenes, crops, captions and init; float results can differ slightly across
   CPUs, thread counts and torch builds, so re-check the numbers below after retraining.
 

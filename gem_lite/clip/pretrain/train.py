@@ -17,7 +17,7 @@ import math
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -242,44 +242,3 @@ def pretrain(cfg: PretrainConfig = PretrainConfig(), out: str | Path | None = No
 
         write_model_card(out, meta)
     return meta
-
-
-def _cli(args) -> int:
-    cfg = PretrainConfig()
-    overrides = {k: getattr(args, k) for k in ("seed", "steps", "n_scenes", "threads", "max_minutes")
-                 if getattr(args, k) is not None}
-    cfg = replace(cfg, **overrides)
-    meta = pretrain(cfg, out=args.out, device=args.device)
-    m = meta["metrics"]["mixed"]
-    print(f"tiny-sim: {meta['steps_done']} steps in {meta['train_seconds'] / 60:.1f} min; held-out caption "
-          f"accuracy {m['all']:.1%} (seen colours {m['seen_colours']:.1%}, unseen {m['unseen_colours']:.1%}); "
-          f"wrote {args.out or ASSETS_DIR / 'tiny_sim_clip.pt'}")
-    return 0
-
-
-def add_cli(subparsers) -> None:
-    """Register ``clip-pretrain`` on an argparse subparsers object (the lead wires it into gem-lite)."""
-    d = PretrainConfig()
-    p = subparsers.add_parser("clip-pretrain", help="retrain the bundled tiny-sim CLIP from a seed (CPU, ~13 min)",
-                              description="Retrain tiny-sim from scratch on the kit's own renders (CPU); writes "
-                                          "the fp16 checkpoint and its model card atomically.")
-    p.add_argument("--seed", type=int, default=None, help=f"seed of scenes, init and batches (default {d.seed})")
-    p.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps})")
-    p.add_argument("--n-scenes", dest="n_scenes", type=int, default=None,
-                   help=f"rendered training scenes (default {d.n_scenes})")
-    p.add_argument("--threads", type=int, default=None, help=f"torch CPU threads (default {d.threads})")
-    p.add_argument("--minutes", dest="max_minutes", type=float, default=None,
-                   help="wall-clock cap on training; stops early (the card records it). Default: none")
-    p.add_argument("--out", default=None, help="checkpoint path (default assets/tiny_sim_clip.pt); the model "
-                                               "card is written beside it")
-    p.add_argument("--device", default="cpu", help="cpu (default, reproducible), cuda or auto")
-    p.set_defaults(func=_cli)
-
-
-if __name__ == "__main__":  # python -m gem_lite.clip.pretrain.train clip-pretrain ... (before CLI wiring)
-    import argparse
-
-    _parser = argparse.ArgumentParser(prog="python -m gem_lite.clip.pretrain.train")
-    add_cli(_parser.add_subparsers(required=True))
-    _args = _parser.parse_args()
-    raise SystemExit(_args.func(_args))
