@@ -6,15 +6,16 @@ import pytest
 import torch
 
 from gem_lite.cli import main
-from gem_lite.models import Ablation, maps_to_action
 from gem_lite.clip.backends import load_backend
+from gem_lite.models import Ablation, maps_to_action
+from gem_lite.perception.geometry import yaw_to_bin
 from gem_lite.relevancy.extractor import RelevancyExtractor
 from gem_lite.sim import Environment
 from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect, evaluate
 from gem_lite.training.agent import Agent, load_agent, relevancy_config
 from gem_lite.training.data import examples_from_episodes, make_batch
-from gem_lite.training.policies import POLICIES, make_policy, yaw_bins
+from gem_lite.training.policies import POLICIES, make_policy
 from gem_lite.training.run import TrainSpec, evaluate_checkpoint, train
 from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig
 
@@ -52,7 +53,7 @@ def test_labels_round_trip_to_the_oracles_action(episodes, extractor):
     n, cell = 16, 0.003125
     for ex, action in zip(examples, [a for ep in episodes for a in ep.actions]):
         b = make_batch([ex])
-        pick_bin, place_bin = yaw_bins(b["pick_yaw"], n).item(), yaw_bins(b["place_delta"], n).item()
+        pick_bin, place_bin = yaw_to_bin(b["pick_yaw"], n).item(), yaw_to_bin(b["place_delta"], n).item()
         obs_height = ex.sample.rgbd[3].numpy()
         decoded = maps_to_action(one_hot_map(n, b["pick_uv"][0], pick_bin), one_hot_map(n, b["place_uv"][0], place_bin),
                                  obs_height)

@@ -8,8 +8,8 @@ import pybullet as p
 import pytest
 from helpers import color_name
 
-from gem_lite.relevancy.language import parse_instruction
 from gem_lite.perception.action import Action, Pose
+from gem_lite.relevancy.language import parse_instruction
 from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS
 from gem_lite.sim.oracle import oracle_action
 from gem_lite.sim.primitives import PushConfig, push_path

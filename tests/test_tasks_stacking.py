@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from helpers import color_name
 
+from gem_lite.perception.action import Action, Pose
 from gem_lite.perception.geometry import wrap_angle
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.perception.action import Action, Pose
 from gem_lite.sim import EnvConfig, Environment, SceneError, oracle_action
 from gem_lite.sim.assets import MUG_HEIGHT, MUG_RADIUS, MUG_WALL
 from gem_lite.sim.colors import EVAL_COLORS, TRAIN_COLORS

@@ -3,13 +3,14 @@ import numpy as np
 import pytest
 import torch
 
-from gem_lite.models import PickConfig, PlaceConfig
 from gem_lite.clip.backends import load_backend
+from gem_lite.models import PickConfig, PlaceConfig
+from gem_lite.perception.geometry import yaw_to_bin
 from gem_lite.relevancy.extractor import RelevancyExtractor
 from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect
 from gem_lite.training.data import examples_from_episodes, make_batch
-from gem_lite.training.policies import GemPolicy, yaw_bins
+from gem_lite.training.policies import GemPolicy
 from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig, Trainer
 
 TASK = "put-block-in-bowl-seen-colors"
@@ -31,7 +32,7 @@ def small_policy(seed=0, n=8):
 
 
 def test_yaw_bins_wrap():
-    assert yaw_bins(torch.tensor([0.0, np.pi / 2, -np.pi / 4, 2 * np.pi - 1e-6]), 8).tolist() == [0, 2, 7, 0]
+    assert yaw_to_bin(torch.tensor([0.0, np.pi / 2, -np.pi / 4, 2 * np.pi - 1e-6]), 8).tolist() == [0, 2, 7, 0]
 
 
 def test_tiny_gem_overfits_two_demonstrations_to_near_zero_loss(examples):

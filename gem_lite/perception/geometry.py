@@ -91,9 +91,16 @@ def wrap_angle(theta):
     return np.mod(theta, 2 * np.pi)
 
 
-def yaw_to_bin(yaw: float, n_rotations: int) -> int:
-    """World yaw (rad) -> nearest rotation bin i in [0, n), where bin i is yaw 2 pi i / n."""
-    return int(np.round(wrap_angle(yaw) / (2 * np.pi / n_rotations))) % n_rotations
+def yaw_to_bin(yaw, n_rotations: int):
+    """World yaw (rad) -> nearest rotation bin i in [0, n), where bin i is yaw 2 pi i / n.
+
+    A number gives an int; a torch tensor (e.g. a batch's (B,) label yaws) gives a long tensor
+    of the same shape, computed in the tensor's own dtype and device (training labels).
+    """
+    step = 2 * np.pi / n_rotations
+    if hasattr(yaw, "remainder"):  # a torch tensor: the same arithmetic, without leaving torch
+        return (yaw.remainder(2 * np.pi) / step).round().long() % n_rotations
+    return int(np.round(wrap_angle(yaw) / step)) % n_rotations
 
 
 def bin_to_yaw(i: int, n_rotations: int) -> float:

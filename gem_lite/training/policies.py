@@ -1,12 +1,12 @@
-"""Trainable policies: a pick module and a place module with one loss and one ``act``.
+"""Trainable policies: a pick module and a place module with one loss and one ``maps``.
 
 GEM and the two Table I baselines share this interface, so the trainer, the agent and the CLI
-treat them alike. A policy only says how to get its two maps from a batch (keys of
+treat them alike (the agent turns the two maps into an ``Action``, ``models.maps_to_action``).
+A policy only says how to get its two maps from a batch (keys of
 ``data.make_batch``); everything else lives once in ``Policy``:
 
     loss(batch) -> (scalar, {"pick": float, "place": float})   cross-entropy over each whole map
     maps(inputs) -> (pick (n, H, W), place (n, H, W))            of one sample, place at the pick argmax
-    act(inputs, heightmap, grid) -> Action                      argmax of both maps
     describe() -> dict                                          what a checkpoint must match
 
 | policy | pick map | place map | extra input |
@@ -17,20 +17,13 @@ treat them alike. A policy only says how to get its two maps from a batch (keys 
 """
 from __future__ import annotations
 
-import numpy as np
 import torch
 from torch import nn
 
 from ..models import (Ablation, BaselineConfig, CLIPortPick, CLIPortPlace, PickConfig, PickModule, PlaceConfig,
-                      PlaceModule, TransporterLanPick, TransporterLanPlace, action_map_loss, decode_action,
-                      maps_to_action)
+                      PlaceModule, TransporterLanPick, TransporterLanPlace, action_map_loss, decode_action)
 from ..models.core import to_action_grid
-from ..perception.geometry import DEFAULT_GRID, Grid
-
-
-def yaw_bins(yaw: torch.Tensor, n: int) -> torch.Tensor:
-    """(B,) yaw in rad -> (B,) nearest rotation bin of n (bin i = 2 pi i / n, see perception.geometry)."""
-    return torch.round(torch.remainder(yaw, 2 * np.pi) / (2 * np.pi / n)).long() % n
+from ..perception.geometry import yaw_to_bin
 
 
 class Policy(nn.Module):
@@ -59,10 +52,10 @@ class Policy(nn.Module):
 
     def loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         pc, qc = self.pick.config, self.place.config
-        pick = action_map_loss(self.pick_logits(batch), batch["pick_uv"], yaw_bins(batch["pick_yaw"], self.pick_bins),
+        pick = action_map_loss(self.pick_logits(batch), batch["pick_uv"], yaw_to_bin(batch["pick_yaw"], self.pick_bins),
                                pc.map_stride)
         place = action_map_loss(self.place_logits(batch, batch["pick_uv"]), batch["place_uv"],
-                                yaw_bins(batch["place_delta"], qc.n_rotations), qc.map_stride)
+                                yaw_to_bin(batch["place_delta"], qc.n_rotations), qc.map_stride)
         return pick + place, {"pick": pick.item(), "place": place.item()}
 
     @property
@@ -81,10 +74,6 @@ class Policy(nn.Module):
         pick_uv = torch.tensor([[u, v]], device=pick.device)
         place = to_action_grid(self.place_logits(inputs, pick_uv), self.place.config.map_stride)[0]
         return pick, place
-
-    def act(self, inputs: dict, heightmap: np.ndarray, grid: Grid = DEFAULT_GRID):
-        """One sample -> the simulator's ``Action`` (argmax of both maps, see models.actions)."""
-        return maps_to_action(*self.maps(inputs), heightmap, grid)
 
 
 class GemPolicy(Policy):
