@@ -8,7 +8,7 @@ Prints, with the bundled tiny-sim checkpoint:
 2. for every task (--tasks; default one variant of each registered task, plus put-block-in-bowl
    with unseen colours), on the first N test seeds, the fraction of scenes whose map argmax lies
    on a body the phrase names (pick: the first goal's objects, place: its target bodies;
-   ``tool.argmax_on_target``) for single-view textual, multi-view textual, single-view fused
+   ``relevancy.metrics.argmax_on_target``) for single-view textual, multi-view textual, single-view fused
    and multi-view fused (textual + visual, crop database from that task's oracle demos on train seeds);
 3. the time of ``RelevancyExtractor.maps`` on a fresh observation (three views + top-down, two
    phrases, cache empty), median over scenes, and once with random-init ViT-B-32 (real-CLIP CPU cost);
@@ -30,7 +30,8 @@ import torch
 from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.relevancy_report import argmax_on_target, oracle_database
+from gem_lite.relevancy.metrics import argmax_on_target
+from gem_lite.relevancy_report import oracle_database
 from gem_lite.sim import TASKS
 from gem_lite.sim.env import Environment
 from gem_lite.sim.seeds import split_seeds

@@ -1,6 +1,13 @@
-"""``gem-lite relevancy``: draw one scene's textual, visual and fused maps and score their argmax.
+"""Relevancy of simulated scenes (``gem-lite relevancy``, notebooks 02-03, ``bench_relevancy``).
 
-For a task and seed it renders the first observation, parses the instruction into (pick, place)
+It sits above the layers because it joins them: the simulator renders the scenes and runs the
+oracle, ``relevancy`` computes and scores the maps, ``viz.figures`` draws them.
+
+    render_scenes / find_scene      first observations of seeded scenes, with their parsed goals
+    oracle_database                 Eq. 2's crop database from oracle episodes run now
+    run_relevancy                   one scene: maps, scores, figure, JSON (the CLI subcommand)
+
+For a task and seed ``run_relevancy`` renders the first observation, parses the instruction into (pick, place)
 phrases, computes the maps of paper Sec. III-A and reports, per map, its argmax pixel and whether
 that pixel lies on an object the phrase names (ground truth: the top-down segmentation and the
 env's ``info['pick_bodies']`` / ``info['place_bodies']``). The visual maps need a crop database:
@@ -12,127 +19,73 @@ step of N oracle episodes on train seeds (2 events each, ~1 s per demo), otherwi
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import Callable
 
-import numpy as np
-
+from .clip.backends import load_backend
 from .io import atomic_write_bytes, atomic_write_json
-
-from .relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
+from .relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from .relevancy.language import parse_instruction
-from .relevancy.visual import CropDatabase
+from .relevancy.metrics import Scene, score_maps
+from .relevancy.visual import CropDatabase, database_from_steps
+from .sim.env import Environment
+from .sim.oracle import OracleFailure, oracle_action
+from .sim.seeds import split_seeds
+from .viz.figures.relevancy import plot_scene_relevancy
 
-def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies) -> tuple[tuple[int, int], bool]:
-    """((row u, column v) of the map's argmax, whether the top-down segmentation there is in ``bodies``).
-
-    A cell no camera saw has segmentation -1 (pinholes at 240 x 320 views); there the 3 x 3
-    neighbourhood decides, so a hole inside the target does not count as a miss.
-    """
-    u, v = np.unravel_index(int(np.argmax(relevancy)), relevancy.shape)
-    bodies = [int(b) for b in bodies]
-    label = segmentation[u, v]
-    if label == -1:
-        label = segmentation[max(u - 1, 0):u + 2, max(v - 1, 0):v + 2]
-    return (int(u), int(v)), bool(np.isin(label, bodies).any())
-
-
-def oracle_database(env, backend, task: str, n_demos: int, crop_size: int = 32,
-                    steps_per_demo: int | None = None) -> CropDatabase:
-    """Eq. 2's D from ``n_demos`` oracle episodes on the first train seeds (``split_seeds``, never a
-    test seed): every pick and place event gives the top-down crop at the event pixel and the
-    phrase that names the object there (stored demos: ``visual.database_from_episodes``).
-
-    steps_per_demo: stop each episode after this many steps (None: run it to the end); 1 skips
-    the slow motion simulation and keeps only the first step's two events.
-    """
-    from .sim.oracle import OracleFailure, oracle_action
-    from .sim.seeds import split_seeds
-
-    db = CropDatabase(backend.name, backend.embed_dim, crop_size)
+def oracle_steps(env, task: str, n_demos: int, steps_per_demo: int | None = None):
+    """The steps of ``n_demos`` oracle episodes on the first train seeds (``split_seeds``, never a
+    test seed), as ``visual.database_from_steps`` reads them: (colormap, grid, action,
+    instruction, {"seed", "step"}). steps_per_demo: stop each episode after this many steps
+    (None: run it to the end); 1 skips the slow motion simulation."""
     for seed in split_seeds("train", n_demos):
         obs, info = env.reset(task, seed, "train")
-        grid = obs.top_down.grid
         n_steps = info["max_steps"] if steps_per_demo is None else min(steps_per_demo, info["max_steps"])
         for step in range(n_steps):
             try:
                 action = oracle_action(env)
             except OracleFailure:
                 break
-            goals = parse_instruction(info["instruction"])
-            events = [(grid.xy_to_pix(*action.pick.position[:2]), goals.pick),
-                      (grid.xy_to_pix(*action.place.position[:2]), goals.place)]
-            db.add_events(backend, obs.top_down.colormap, events, {"seed": seed, "step": step})
+            yield obs.top_down.colormap, obs.top_down.grid, action, info["instruction"], {"seed": seed, "step": step}
             if step + 1 < n_steps:
                 obs, _, done, info = env.step(action)
                 if done:
                     break
-    return db
 
 
-def score_maps(maps: RelevancyMaps, obs, info: dict) -> dict:
-    """Per map (textual / visual / fused, pick / place): its argmax pixel and whether it is on target."""
-    seg = obs.top_down.segmentation
-    out = {}
-    for role, pm, bodies in (("pick", maps.pick, info["pick_bodies"]), ("place", maps.place, info["place_bodies"])):
-        entry = {"phrase": pm.phrase, "target_bodies": [int(b) for b in bodies],
-                 "retrieved": None if pm.retrieval is None else asdict(pm.retrieval)}
-        for kind in ("textual", "visual", "fused"):
-            m = getattr(pm, kind)
-            if m is None:
-                entry[kind] = None
-                continue
-            pixel, hit = argmax_on_target(m, seg, bodies)
-            entry[kind] = {"argmax": list(pixel), "on_target": hit}
-        out[role] = entry
+def oracle_database(env, backend, task: str, n_demos: int, crop_size: int = 32,
+                    steps_per_demo: int | None = None) -> CropDatabase:
+    """Eq. 2's D from oracle episodes run now (``oracle_steps``); from stored demonstrations it is
+    ``visual.database_from_episodes``. Both go through ``visual.database_from_steps``."""
+    return database_from_steps(backend, oracle_steps(env, task, n_demos, steps_per_demo), crop_size)
+
+
+def render_scenes(env: Environment, task: str, split: str, n: int, first_seed: int | None = None) -> list[Scene]:
+    """The first observation of the first ``n`` seeds of ``split`` (test: 10001, 10003, ...)."""
+    out = []
+    for seed in split_seeds(split, n, first_seed):
+        obs, info = env.reset(task, seed, split)
+        out.append(Scene(obs, info, parse_instruction(info["instruction"], task)))
     return out
 
 
-def draw(obs, maps: RelevancyMaps, info: dict, title: str = ""):
-    """Matplotlib figure: the views and top-down colormap, then per phrase its textual, visual and
-    fused maps with the target outlined (white) and the argmax marked (x: green on target, red off)."""
-    import matplotlib
+def find_scene(env: Environment, task: str, split: str, accept: Callable[[Scene], bool],
+               max_seeds: int = 50, first_seed: int | None = None) -> Scene:
+    """The first scene of ``split`` (in seed order) for which ``accept(scene)`` is true.
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    seg = obs.top_down.segmentation
-    fig, axes = plt.subplots(3, 4, figsize=(13, 12), gridspec_kw={"height_ratios": [0.8, 1.6, 1.6]})
-    for ax, view in zip(axes[0], obs.views):
-        ax.imshow(view.rgb)
-        ax.set_title(view.camera.name)
-    axes[0, 3].imshow(obs.top_down.colormap)
-    axes[0, 3].set_title("top-down colormap")
-    for row, (pm, bodies) in zip(axes[1:], ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"]))):
-        target = np.isin(seg, list(bodies))
-        panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
-        row[0].imshow(obs.top_down.colormap)
-        row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
-        row[0].set_title(f"target: {pm.phrase!r}")
-        for ax, (name, m) in zip(row[1:], panels):
-            if m is None:
-                ax.text(0.5, 0.5, "no crop retrieved\n(fused = textual)", ha="center", va="center")
-                ax.set_title(name)
-                continue
-            ax.imshow(m, vmin=0, vmax=1, cmap="viridis")
-            ax.contour(target, levels=[0.5], colors="white", linewidths=1)
-            (u, v), hit = argmax_on_target(m, seg, bodies)
-            ax.plot(v, u, "x", color="lime" if hit else "red", ms=12, mew=3)
-            ax.set_title(f"{name}: {'on' if hit else 'off'} target")
-    for ax in axes.flat:
-        ax.set_xticks([])
-        ax.set_yticks([])
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    Raises ValueError after ``max_seeds`` seeds, naming the task and split.
+    """
+    for seed in split_seeds(split, max_seeds, first_seed):
+        obs, info = env.reset(task, seed, split)
+        scene = Scene(obs, info, parse_instruction(info["instruction"], task))
+        if accept(scene):
+            return scene
+    raise ValueError(f"no scene of {task!r} ({split}) among the first {max_seeds} seeds is accepted")
 
 
 def run_relevancy(task: str, seed: int, instruction: str | None = None, backend: str = "tiny-sim",
                   split: str = "test", config: RelevancyConfig | None = None, database: str | None = None,
                   demos: int = 0, png: str | None = None, json_path: str | None = None) -> dict:
     """Render (task, seed, split), compute the maps, score them, optionally save the figure and JSON."""
-    from .sim.env import Environment
-
-    from .clip.backends import load_backend
-
     clip = load_backend(backend)
     with Environment() as env:
         db = CropDatabase.load(database, clip) if database else (
@@ -148,7 +101,10 @@ def run_relevancy(task: str, seed: int, instruction: str | None = None, backend:
     if png:
         import io
 
-        fig = draw(obs, maps, info, f"{task} seed {seed}: {text!r} ({clip.name})")
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)  # a command line run: no display needed
+        fig = plot_scene_relevancy(obs, maps, info, f"{task} seed {seed}: {text!r} ({clip.name})")
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=80)
         atomic_write_bytes(png, buf.getvalue())

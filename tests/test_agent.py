@@ -13,8 +13,8 @@ from gem_lite.relevancy.extractor import RelevancyExtractor
 from gem_lite.sim import Environment
 from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect, evaluate
-from gem_lite.training.agent import Agent, load_agent, relevancy_config
-from gem_lite.training.data import examples_from_episodes, make_batch
+from gem_lite.training.agent import Agent, load_agent
+from gem_lite.training.data import examples_from_episodes, make_batch, relevancy_config
 from gem_lite.training.policies import POLICIES, make_policy
 from gem_lite.training.run import TrainSpec, evaluate_checkpoint, train
 from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig

@@ -10,8 +10,9 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from gem_lite.models import (Ablation, PickConfig, PickModule, PlaceConfig, PlaceModule, check_equivariance,
-                             decode_action, rotation, scenes, soft_disk_mask)
+from gem_lite.models import (Ablation, PickModule, PlaceModule, check_equivariance, decode_action, rotation,
+                             rotation_stack, scenes, small_pick_config, small_place_config, soft_disk_mask,
+                             track_argmax, with_angle_offset)
 from gem_lite.models.rotation import rotation_angles
 
 torch.set_num_threads(2)
@@ -20,12 +21,12 @@ N = 24  # 15 deg bins: 30 deg = 2 bins
 
 def pick_model(stride: int = 1, k: int = 15, **kw) -> PickModule:
     torch.manual_seed(0)
-    return PickModule(PickConfig(n_rotations=N, kernel_size=k, map_stride=stride, unet_widths=(8, 8), **kw))
+    return PickModule(small_pick_config(N, k, stride, **kw))
 
 
 def place_model(stride: int = 1, k: int = 15) -> PlaceModule:
     torch.manual_seed(0)
-    return PlaceModule(PlaceConfig(n_rotations=N, crop_size=k, map_stride=stride, unet_widths=(8, 8)))
+    return PlaceModule(small_place_config(N, k, stride))
 
 
 # ---- mutants: drop-in replacements for rotation.rotation_stack ------------------------------------
@@ -162,3 +163,29 @@ def test_steerable_kernel_ablation_fails_the_check():
     # "w.o Steerable Kernel": all bins equal; the relative errors stay small, contrast collapses.
     report = check_equivariance(pick_model(1, 15, ablation=Ablation(no_steerable_kernel=True)), n_trials=10)
     assert report.angular_contrast < 1e-6 and not report.passed()
+
+
+# ---- notebook 04's helpers: absolute argmax tracking, the angle-offset mutant ----------------------------------------------------------------
+def test_track_argmax_finds_the_object_pose():
+    n, k, size = 16, 13, 40
+    rng = np.random.default_rng(1)
+    r = (k - 1) / 2
+    obj = scenes.chiral_object(rng, 8, 0.6 * r)
+    stack = rotation_stack(scenes.render(scenes.posed(obj, r, r, 0.0), (k, k))[None], n)
+    poses = [(20.0, 12.0, 2 * math.pi * 3 / n), (12.0, 27.0, 2 * math.pi * 10 / n)]
+    found = track_argmax(stack, obj, poses, (size, size))
+    assert found.tolist() == [[12, 20, 3], [27, 12, 10]]  # (row, column, bin) = (y, x, theta bin)
+
+
+def test_angle_offset_mutant_rolls_the_stack_and_fails_only_the_absolute_test():
+    torch.manual_seed(0)
+    model = PickModule(small_pick_config(n_rotations=16, kernel_size=11))
+    mutant = with_angle_offset(model, bins=2)
+    text = torch.nn.functional.normalize(torch.randn(1, model.config.text_dim), dim=-1)
+    with torch.no_grad():
+        assert torch.equal(mutant.kernel(text), torch.roll(model.kernel(text), 2, 1))
+    assert model.kappa.__class__.__name__ == "SteerableKernel"  # the original is left untouched
+    good, bad = (check_equivariance(m, text, n_trials=6, seed=0) for m in (model, mutant))
+    assert good.passed()
+    assert bad.c4_error < 1e-4 and bad.success >= 0.9  # relative measures cannot see it
+    assert bad.absolute_bin_within1 < 0.5 and not bad.passed()

@@ -322,7 +322,7 @@ def test_tiny_sim_fused_multiview_argmax_on_named_object(env):
     """Goal >= 85 % of (scene, phrase) maps; asserted at 75 % (20 maps: +-9 points of binomial noise)."""
     backend = _tiny_sim()
     from gem_lite.relevancy.language import parse_instruction
-    from gem_lite.relevancy_report import argmax_on_target
+    from gem_lite.relevancy.metrics import argmax_on_target
     from gem_lite.sim.seeds import split_seeds
 
     ex = RelevancyExtractor(backend, RelevancyConfig())

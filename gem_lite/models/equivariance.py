@@ -17,11 +17,18 @@ front of the head is not rotation-equivariant (the paper's proof assumes equivar
   or a mirrored convention, which every relative measure above passes.
 * ``angular_contrast``: how much the map varies over bins at the argmax (a non-triviality guard:
   an isotropic kernel scores ~0 here while passing every relative test).
+
+Beside the check, for notebook 04 and the tests: ``track_argmax`` (where a kernel stack's argmax
+lands as one object moves and turns), the mutation control ``AngleOffsetKernel`` /
+``with_angle_offset`` (a constant angle offset: only the absolute test sees it) and
+``small_pick_config`` / ``small_place_config`` (the heads the checks run on).
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -29,9 +36,10 @@ import torch.nn.functional as F
 
 from . import scenes
 from .actions import decode_action
-from .pick import PickModule
-from .place import PlaceModule
-from .rotation import rot90
+from .pick import PickConfig, PickModule
+from .place import PlaceConfig, PlaceModule
+from .rotation import correlate, rot90
+from .steerable_kernel import SteerableKernel
 
 
 @dataclass(frozen=True)
@@ -266,3 +274,58 @@ def check_equivariance(model, text: torch.Tensor | None = None, **kwargs) -> Equ
         return check_place_equivariance(model, **kwargs)
     raise TypeError(f"check_equivariance takes a PickModule or PlaceModule, got {type(model).__name__}; the "
                     "baselines rotate their inputs, not a kernel, and have no exact head to check")
+
+
+# -- measurements and mutation controls of notebook 04 ------------------------------------------
+@torch.no_grad()
+def track_argmax(stack: torch.Tensor, obj: scenes.Blobs, poses: Sequence[tuple[float, float, float]],
+                 shape: tuple[int, int], background: scenes.Blobs | None = None) -> np.ndarray:
+    """Render ``obj`` at each pose (x, y, theta) on ``background``, correlate with the kernel stack,
+    and return the argmax of each map: (P, 3) int array of (row u, column v, bin i).
+
+    stack: (1, n, C, k, k) from ``rotation_stack``. Coordinates as everywhere in the kit:
+    x = column, y = row, theta counter-clockwise in (col, row); bin i is the yaw 2 pi i / n.
+    """
+    images = []
+    for x, y, theta in poses:
+        blobs = scenes.posed(obj, x, y, theta)
+        images.append(scenes.render(blobs if background is None else background + blobs, shape))
+    maps = correlate(torch.stack(images), stack.expand(len(images), -1, -1, -1, -1))  # (P, n, H, W)
+    u, v, i = decode_action(maps)
+    return np.stack([u.numpy(), v.numpy(), i.numpy()], 1)
+
+
+class AngleOffsetKernel(SteerableKernel):
+    """A deliberately wrong kappa: the correct stack rolled by ``bins`` along the angle axis.
+
+    Every bin still holds an exact rotation of psi(l) one step apart, so every *relative*
+    equivariance measure passes; the reported angle is off by the constant 2 pi bins / n, which
+    only an absolute test (known pose -> known argmax) sees.
+    """
+
+    def __init__(self, inner: SteerableKernel, bins: int):
+        torch.nn.Module.__init__(self)
+        self.n_rotations, self.rotate, self.interpolation = inner.n_rotations, inner.rotate, inner.interpolation
+        self.psi, self.bins = inner.psi, int(bins)
+
+    def steer(self, base: torch.Tensor) -> torch.Tensor:
+        return torch.roll(super().steer(base), self.bins, 1)
+
+
+def with_angle_offset(model: PickModule, bins: int) -> PickModule:
+    """A copy of ``model`` whose kernel stack is rolled by ``bins`` (the mutation control)."""
+    mutant = copy.deepcopy(model)
+    mutant.kappa = AngleOffsetKernel(mutant.kappa, bins)
+    return mutant
+
+
+def small_pick_config(n_rotations: int = 24, kernel_size: int = 15, map_stride: int = 1, **kw) -> PickConfig:
+    """The head configuration the equivariance checks use (notebook 04, tests): full resolution
+    (map_stride 1), a 15-cell kernel, 15 degree bins, a small UNet (the check feeds features
+    straight to the head)."""
+    return PickConfig(n_rotations=n_rotations, kernel_size=kernel_size, map_stride=map_stride, unet_widths=(8, 8), **kw)
+
+
+def small_place_config(n_rotations: int = 24, crop_size: int = 15, map_stride: int = 1, **kw) -> PlaceConfig:
+    """The place-module counterpart of ``small_pick_config``."""
+    return PlaceConfig(n_rotations=n_rotations, crop_size=crop_size, map_stride=map_stride, unet_widths=(8, 8), **kw)

@@ -24,7 +24,7 @@ from gem_lite.perception.observation import Observation
 
 from .language import parse_instruction
 from .multiview import MERGE_MODES, check_depth, fill_holes, fuse_views, used_view_pixels
-from .patches import UNPATCHIFY_MODES
+from .patches import UNPATCHIFY_MODES, unpatchify
 from .textual import (PatchEmbeddings, embed_images, embed_patches, encode_phrases, normalize_map, smooth_map,
                       textual_relevancy, warn_unknown_words)
 from .visual import CropDatabase, Retrieval, fuse_relevancy, query_crop, retrieval_threshold, visual_relevancy
@@ -173,8 +173,14 @@ class RelevancyExtractor:
         return result
 
     def patch_features(self, obs: Observation) -> np.ndarray:
-        """(D, m, n) float32 top-down patch-embedding grid (the dense input of a CLIPort-style model)."""
+        """(D, m, n) float32 top-down patch-embedding grid."""
         return self.patch_embeddings(obs).top_down.features()
+
+    def dense_features(self, obs: Observation) -> np.ndarray:
+        """(D, H, W) float32: the top-down patch embeddings E_patch spread to the grid's pixels by
+        inverse patchification P^-1 (bilinear), the dense input of a CLIPort-style model."""
+        patches = self.patch_embeddings(obs).top_down
+        return unpatchify(patches.features(), patches.grid, "bilinear")
 
     def text_embedding(self, phrase: str) -> np.ndarray:
         """E_l (D,) of one phrase, cached; warns when the backend does not know a word."""

@@ -28,7 +28,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -127,6 +127,22 @@ class CropDatabase:
         if events:
             self.add(backend, crops, [p for _, p in events], sources)
 
+    def to_state(self) -> dict:
+        """The database as checkpoint-safe values (torch tensors, strings) for ``torch.save`` with
+        ``weights_only`` loading; ``from_state`` inverts it (sources are not kept)."""
+        import torch
+
+        return {"backend": self.backend, "embed_dim": self.embed_dim, "crop_size": self.crop_size,
+                "crops": torch.from_numpy(self.crops), "text_embeddings": torch.from_numpy(self.text_embeddings),
+                "image_embeddings": torch.from_numpy(self.image_embeddings), "phrases": list(self.phrases)}
+
+    @staticmethod
+    def from_state(state: dict) -> "CropDatabase":
+        arrays = {k: state[k].numpy() for k in ("crops", "text_embeddings", "image_embeddings")}
+        return CropDatabase(state["backend"], int(state["embed_dim"]), int(state["crop_size"]),
+                            phrases=list(state["phrases"]), **arrays)
+
+
     def save(self, stem: str | Path) -> tuple[Path, Path]:
         """Atomically write stem.npz (arrays) and stem.json (metadata). Returns both paths."""
         stem = Path(stem)
@@ -152,9 +168,11 @@ class CropDatabase:
                             sources=meta["sources"], **arrays)
 
 
-def database_from_episodes(backend, episodes, crop_size: int = 32, task: str | None = None) -> CropDatabase:
-    """D from stored demonstrations (``gem_lite.sim.dataset.Episode``): for step t of each episode,
-    the colormap before t, the pick / place pixels of its action and the phrases of its instruction.
+def database_from_steps(backend, steps: Iterable[tuple], crop_size: int = 32, task: str | None = None) -> CropDatabase:
+    """D from demonstration steps, the one builder: each step is (colormap (H, W, 3) uint8 before
+    the step, its ``Grid``, the ``Action``, the instruction, a source dict such as {"seed": 3,
+    "step": 0}); it adds the crops at the action's pick and place pixels (``Grid.xy_to_pix``),
+    named by the instruction's pick and place phrases.
 
     crop_size: side of the stored crops; keep it equal to the extractor's top-down p so that
     E_crop and E_patch see the same scale. task: restrict instruction parsing to that template.
@@ -162,14 +180,24 @@ def database_from_episodes(backend, episodes, crop_size: int = 32, task: str | N
     from .language import parse_instruction
 
     db = CropDatabase(backend.name, backend.embed_dim, crop_size)
-    for ep in episodes:
-        grid = Grid.from_dict(ep.meta["grid"])
-        for t, action in enumerate(ep.actions):
-            goals = parse_instruction(ep.meta["instructions"][t], task)
-            events = [(grid.xy_to_pix(*pose.position[:2]), phrase)
-                      for pose, phrase in ((action.pick, goals.pick), (action.place, goals.place))]
-            db.add_events(backend, ep.arrays["colormap"][t], events, {"seed": ep.seed, "step": t})
+    for colormap, grid, action, instruction, source in steps:
+        goals = parse_instruction(instruction, task)
+        events = [(grid.xy_to_pix(*pose.position[:2]), phrase)
+                  for pose, phrase in ((action.pick, goals.pick), (action.place, goals.place))]
+        db.add_events(backend, colormap, events, source)
     return db
+
+
+def database_from_episodes(backend, episodes, crop_size: int = 32, task: str | None = None) -> CropDatabase:
+    """D from stored demonstrations (``gem_lite.sim.dataset.Episode``): ``database_from_steps`` of
+    every step t of each episode (the colormap before t, its action and instruction)."""
+    def steps():
+        for ep in episodes:
+            grid = Grid.from_dict(ep.meta["grid"])
+            for t, action in enumerate(ep.actions):
+                yield ep.arrays["colormap"][t], grid, action, ep.meta["instructions"][t], {"seed": ep.seed, "step": t}
+
+    return database_from_steps(backend, steps(), crop_size, task)
 
 
 def query_crop(database: CropDatabase, text_embedding: np.ndarray, threshold: float) -> Retrieval | None:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..models import Ablation, maps_to_action
+from ..models import maps_to_action
 from ..clip.backends import load_backend
 from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
 from ..relevancy.language import parse_instruction
@@ -39,11 +39,6 @@ class Decision:
     pick_map: torch.Tensor
     place_map: torch.Tensor
     action: Action
-
-
-def relevancy_config(ablation: Ablation) -> RelevancyConfig:
-    """The kit's relevancy settings with the Table III relevancy switches of ``ablation`` applied."""
-    return RelevancyConfig(multi_view=ablation.relevancy_views == "multi", use_visual=ablation.use_visual_relevancy)
 
 
 def task_family(task: str) -> str:
@@ -88,23 +83,6 @@ class Agent:
         return self.decide(obs, info["instruction"], info["task"]).action
 
 
-def database_to_state(db: CropDatabase | None) -> dict | None:
-    """A crop database as checkpoint-safe values (tensors, strings), or None."""
-    if db is None:
-        return None
-    return {"backend": db.backend, "embed_dim": db.embed_dim, "crop_size": db.crop_size,
-            "crops": torch.from_numpy(db.crops), "text_embeddings": torch.from_numpy(db.text_embeddings),
-            "image_embeddings": torch.from_numpy(db.image_embeddings), "phrases": list(db.phrases)}
-
-
-def database_from_state(state: dict | None) -> CropDatabase | None:
-    if state is None:
-        return None
-    arrays = {k: state[k].numpy() for k in ("crops", "text_embeddings", "image_embeddings")}
-    return CropDatabase(state["backend"], int(state["embed_dim"]), int(state["crop_size"]),
-                        phrases=list(state["phrases"]), **arrays)
-
-
 def load_agent(path: str | Path, device: str = "cpu", backend=None) -> Agent:
     """Rebuild the agent saved by ``training.run.train`` (policy weights, relevancy settings,
     crop database). Raises FileNotFoundError / CheckpointMismatchError with what to do."""
@@ -126,8 +104,9 @@ def load_agent(path: str | Path, device: str = "cpu", backend=None) -> Agent:
     if backend.name != state["policy"]["backend"]:
         raise CheckpointMismatchError(f"{path} was trained with relevancy backend {state['policy']['backend']!r}, "
                                       f"not {backend.name!r}")
-    extractor = RelevancyExtractor(backend, RelevancyConfig.from_dict(run["relevancy"]), database_from_state(run["database"]))
+    database = None if run["database"] is None else CropDatabase.from_state(run["database"])
+    extractor = RelevancyExtractor(backend, RelevancyConfig.from_dict(run["relevancy"]), database)
     return Agent(policy, extractor, tuple(run["tasks"]))
 
 
-__all__ = ["Agent", "Decision", "load_agent", "relevancy_config", "task_family"]
+__all__ = ["Agent", "Decision", "load_agent", "task_family"]

@@ -24,8 +24,9 @@ from tqdm.auto import tqdm
 
 from ..perception.geometry import wrap_angle
 from ..perception.observation import Observation
+from ..models import Ablation
+from ..relevancy.extractor import RelevancyConfig
 from ..relevancy.language import parse_instruction
-from ..relevancy.patches import unpatchify
 from ..sim.dataset import Episode
 from .augment import SE2, TopDownSample, augment, random_se2
 
@@ -53,9 +54,12 @@ def dense_clip(extractor, obs: Observation, stride: int = DENSE_STRIDE) -> torch
     """(D, H/stride, W/stride) float32: the top-down patch embeddings E_patch (D, m, n), spread to
     pixels by inverse patchification (bilinear) and average-pooled to 1/stride, so that the grid is
     aligned with the top-down maps and can be warped like them."""
-    patches = extractor.patch_embeddings(obs).top_down
-    full = unpatchify(patches.features(), patches.grid, "bilinear")  # (D, H, W)
-    return F.avg_pool2d(torch.from_numpy(full)[None], stride)[0]
+    return F.avg_pool2d(torch.from_numpy(extractor.dense_features(obs))[None], stride)[0]
+
+
+def relevancy_config(ablation: Ablation) -> RelevancyConfig:
+    """The kit's relevancy settings with the Table III relevancy switches of ``ablation`` applied."""
+    return RelevancyConfig(multi_view=ablation.relevancy_views == "multi", use_visual=ablation.use_visual_relevancy)
 
 
 def phrase_inputs(obs: Observation, pick: str, place: str, extractor, relevancy: bool = True,
@@ -141,4 +145,5 @@ def _on_grid(sample: TopDownSample, shape) -> bool:
     return all(0 <= round(uv[0]) < h and 0 <= round(uv[1]) < w for uv in (sample.pick_uv, sample.place_uv))
 
 
-__all__ = ["SE2", "Example", "dense_clip", "examples_from_episodes", "make_batch", "observation_inputs", "phrase_inputs"]
+__all__ = ["SE2", "Example", "dense_clip", "examples_from_episodes", "make_batch", "observation_inputs", "phrase_inputs",
+           "relevancy_config"]

@@ -21,8 +21,8 @@ from ..relevancy.visual import database_from_episodes
 from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes
 from ..sim.rollout import EvalResult, collect, evaluate
 from ..sim.tasks import make_task
-from .agent import database_to_state, load_agent, relevancy_config
-from .data import examples_from_episodes
+from .agent import load_agent
+from .data import examples_from_episodes, relevancy_config
 from .policies import make_policy
 from .trainer import TrainConfig, Trainer
 
@@ -94,7 +94,7 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
     val_examples = examples_from_episodes(val_eps, extractor, **needs)
 
     run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
-           "train_seeds": [ep.seed for ep in train_eps], "database": database_to_state(database)}
+           "train_seeds": [ep.seed for ep in train_eps], "database": None if database is None else database.to_state()}
     trainer = Trainer(policy, examples, config, val_examples, out, run, device)
     if trainer.resume() and progress:
         print(f"resuming {out} at step {trainer.step}")

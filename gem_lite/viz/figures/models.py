@@ -1,7 +1,7 @@
 """Matplotlib figures of kernel stacks, action maps and measured equivariance (notebook 04).
 
 Every function draws and returns the ``Figure`` (conventions in ``figures.style``); the numbers
-come from ``gem_lite.models`` and ``viz.lessons``.
+come from ``gem_lite.models`` (``models.equivariance``).
 """
 from __future__ import annotations
 

@@ -9,6 +9,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ...relevancy.metrics import argmax_on_target
 from .style import HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, _clean, _numpy, _plt
 
 
@@ -48,7 +49,7 @@ def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | No
 
     background: an (H, W, 3) image drawn first (its own panel, "image"). target: (H, W) bool of
     the cells of the named object, outlined. argmax: mark each map's maximum, green when it lies
-    on ``target`` (the ``relevancy.tool.argmax_on_target`` rule, without its hole tolerance),
+    on ``target`` (the ``relevancy.metrics.argmax_on_target`` rule, without its hole tolerance),
     red when not, white without a target of the map's shape. A ``None`` map draws a "nothing retrieved" panel. normalise: share [0, 1].
     """
     plt = _plt()
@@ -114,7 +115,7 @@ def plot_point_cloud(points: np.ndarray, values: np.ndarray, max_points: int = 1
 
 
 def plot_rates(rates: Mapping[str, tuple[float, float]], n_scenes: int, title: str = ""):
-    """Grouped bars of (pick rate, place rate) per setting, in percent (``lessons.hit_rates``)."""
+    """Grouped bars of (pick rate, place rate) per setting, in percent (``relevancy.metrics.hit_rates``)."""
     plt = _plt()
     names = list(rates)
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2.5, 3.2))
@@ -192,7 +193,7 @@ def plot_retrieval(phrases: Sequence[str], best_scores: Sequence[float], best_ph
 
 
 def plot_sweeps(results: Mapping[str, object]):
-    """``lessons.SweepResult`` per setting, one panel each: pick and place argmax-on-target rates
+    """``relevancy.metrics.SweepResult`` per setting, one panel each: pick and place argmax-on-target rates
     against the text-visual ratio w, with the fraction of phrases that retrieved a crop."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(results), figsize=(4.3 * len(results), 3.4), squeeze=False, sharey=True)
@@ -205,5 +206,40 @@ def plot_sweeps(results: Mapping[str, object]):
         ax.set_title(f"{name}\ncrop retrieved for {100 * r.retrieved:.0f} % of phrases", fontsize=9)
     axes[0, 0].set_ylabel("argmax on target (%)")
     axes[0, 0].legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
+    """Matplotlib figure: the views and top-down colormap, then per phrase its textual, visual and
+    fused maps with the target outlined (white) and the argmax marked (x: green on target, red off)."""
+    plt = _plt()
+    seg = obs.top_down.segmentation
+    fig, axes = plt.subplots(3, 4, figsize=(13, 12), gridspec_kw={"height_ratios": [0.8, 1.6, 1.6]})
+    for ax, view in zip(axes[0], obs.views):
+        ax.imshow(view.rgb)
+        ax.set_title(view.camera.name)
+    axes[0, 3].imshow(obs.top_down.colormap)
+    axes[0, 3].set_title("top-down colormap")
+    for row, (pm, bodies) in zip(axes[1:], ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"]))):
+        target = np.isin(seg, list(bodies))
+        panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
+        row[0].imshow(obs.top_down.colormap)
+        row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
+        row[0].set_title(f"target: {pm.phrase!r}")
+        for ax, (name, m) in zip(row[1:], panels):
+            if m is None:
+                ax.text(0.5, 0.5, "no crop retrieved\n(fused = textual)", ha="center", va="center")
+                ax.set_title(name)
+                continue
+            ax.imshow(m, vmin=0, vmax=1, cmap="viridis")
+            ax.contour(target, levels=[0.5], colors="white", linewidths=1)
+            (u, v), hit = argmax_on_target(m, seg, bodies)
+            ax.plot(v, u, "x", color="lime" if hit else "red", ms=12, mew=3)
+            ax.set_title(f"{name}: {'on' if hit else 'off'} target")
+    for ax in axes.flat:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(title)
     fig.tight_layout()
     return fig
