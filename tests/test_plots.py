@@ -44,7 +44,8 @@ def test_to_rgb_keeps_zero_grey_and_range():
 def test_world_extent_matches_the_grid_convention():
     left, right, bottom, top = figures.world_extent(DEFAULT_GRID)
     assert (left, right) == (0.25, 0.75)  # columns run along x
-    assert (top, bottom) == (-0.5, 0.5)  # row 0 (y_min) is drawn at the top
+    assert (bottom, top) == (-0.5, 0.5)  # row 0 (y_min) is drawn at the bottom: world y up
+    assert figures.TOP_DOWN_ORIGIN == "lower"
 
 
 def test_plot_maps_marks_the_argmax_green_on_target_red_off_white_without():

@@ -17,8 +17,9 @@ no offset, which disagree by up to half a pixel (1.56 mm). We keep one conventio
 Angles: rotation bin i of n means the world yaw ``theta_i = 2 pi i / n`` (counter-clockwise about
 +z seen from above). Because (column, row) = (x, y) without a reflection, rotating an array by
 theta means: the content at offset (dcol, drow) from a pivot moves to R(theta) @ (dcol, drow),
-exactly the world-yaw rotation. There is no sign flip anywhere in gem_lite. (Shown with
-``imshow``, rows grow downwards, so a positive yaw *looks* clockwise on screen.)
+exactly the world-yaw rotation. There is no sign flip anywhere in gem_lite. (Every figure draws
+top-down arrays with rows growing upwards, ``viz.figures.style``, so a positive yaw also looks
+counter-clockwise on screen.)
 
 Actions: a pick pose and a place pose, each (xyz, yaw) of the suction tool. The pick angle is the
 tool yaw at pick; the place angle of the learned models is the *relative* yaw

@@ -9,7 +9,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .style import _clean, _numpy, _plt, to_rgb
+from .style import _clean, _numpy, _plt, show_top_down, to_rgb
+
+ARROW = 18  # cells; the yaw arrow's length on a 320 x 160 map
 
 
 def plot_kernel_stack(stack, every: int = 1, ncols: int = 8):
@@ -25,10 +27,43 @@ def plot_kernel_stack(stack, every: int = 1, ncols: int = 8):
     for ax in axes.flat:
         ax.axis("off")
     for ax, i in zip(axes.flat, bins):
-        ax.imshow(to_rgb(s[i], lim))  # one scale for every bin
+        show_top_down(ax, to_rgb(s[i], lim))  # one scale for every bin
         ax.set_title(f"bin {i}: {360 * i / n:.0f} deg", fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def draw_pose(ax, uv, yaw: float, color: str, label: str | None = None, arrow: float = ARROW) -> None:
+    """A marker at (row u, column v) and an arrow along the tool yaw.
+
+    World yaw turns x towards y; on the map x is the column and y the row, so the arrow's
+    (d column, d row) is (cos yaw, sin yaw); with the top-down origin rows grow upwards, like y.
+    """
+    u, v = float(uv[0]), float(uv[1])
+    ax.plot(v, u, "o", ms=7, mfc="none", mec=color, mew=2, label=label)
+    ax.annotate("", xy=(v + arrow * np.cos(yaw), u + arrow * np.sin(yaw)), xytext=(v, u),
+                arrowprops=dict(arrowstyle="->", color=color, lw=2))
+
+
+def draw_action_map(ax, logits, background=None, color: str = "red", softmax: bool = True,
+                    arrow: float = ARROW, label: str | None = None) -> tuple[int, int, int]:
+    """The one action-map drawer: the max over rotations of an (n, H, W) map on ``ax``, its argmax
+    marked with a circle and an arrow along that bin's yaw (bin i = 2 pi i / n). background: an
+    (H, W, 3) top-down image under a translucent heat map. softmax: draw exp(max - its maximum)
+    (logits), else the max itself (raw scores). Returns the argmax (row, column, bin)."""
+    A = _numpy(logits).astype(np.float64)
+    heat = A.max(0)
+    if softmax:
+        heat = np.exp(heat - heat.max())
+        heat = heat / heat.max()
+    if background is not None:
+        show_top_down(ax, background)
+        show_top_down(ax, heat, cmap="magma", alpha=0.6)
+    else:
+        show_top_down(ax, heat, cmap="viridis")
+    i, u, v = np.unravel_index(int(np.argmax(A)), A.shape)
+    draw_pose(ax, (u, v), 2 * np.pi * i / A.shape[0], color, label, arrow)
+    return int(u), int(v), int(i)
 
 
 def plot_action_map(logits, features=None, true_pose: tuple[float, float, int] | None = None, title: str = ""):
@@ -42,12 +77,11 @@ def plot_action_map(logits, features=None, true_pose: tuple[float, float, int] |
     fig, axes = plt.subplots(1, panels, figsize=(4 * panels, 3.6))
     k = 0
     if features is not None:
-        axes[0].imshow(to_rgb(features))
+        show_top_down(axes[0], to_rgb(features))
         axes[0].set_title("features (channels 0-2)")
         _clean(axes[0])
         k = 1
-    axes[k].imshow(A.max(0), cmap="viridis")
-    axes[k].plot(v, u, "x", color="red", ms=10, mew=2.5, label=f"argmax (u={u}, v={v}, bin {i})")
+    draw_action_map(axes[k], A, color="red", softmax=False, arrow=A.shape[-1] / 8, label=f"argmax (u={u}, v={v}, bin {i})")
     if true_pose is not None:
         axes[k].plot(true_pose[1], true_pose[0], "o", mfc="none", mec="white", ms=12, mew=1.5, label="true position")
     axes[k].legend(fontsize=7, loc="lower right")
@@ -71,7 +105,7 @@ def plot_argmax_track(image, poses: np.ndarray, found: np.ndarray, n_rotations: 
     plt = _plt()
     poses, found = np.asarray(poses, float), np.asarray(found)
     fig, axes = plt.subplots(1, 2, figsize=(9, 4))
-    axes[0].imshow(to_rgb(image) if np.ndim(image) == 3 and np.shape(image)[0] <= 8 else image)
+    show_top_down(axes[0], to_rgb(image) if np.ndim(image) == 3 and np.shape(image)[0] <= 8 else image)
     axes[0].plot(poses[:, 0], poses[:, 1], "o", mfc="none", mec="white", ms=12, mew=1.5, label="object placed at")
     axes[0].plot(found[:, 1], found[:, 0], "x", color="red", ms=9, mew=2, label="argmax")
     for t, (x, y, _) in enumerate(poses):

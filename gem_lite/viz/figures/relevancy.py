@@ -10,7 +10,8 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ...relevancy.metrics import argmax_on_target
-from .style import HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, _clean, _numpy, _plt
+from .style import (HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, TOP_DOWN_ORIGIN, _clean, _numpy, _plt,
+                    show_top_down)
 
 
 def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3), coverage: np.ndarray | None = None):
@@ -44,8 +45,12 @@ def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3)
 
 def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | None = None,
               target: np.ndarray | None = None, argmax: bool = True, ncols: int | None = None,
-              cmap: str = "viridis", normalise: bool = True, panel_size: float = 3.2, extent=None):
+              cmap: str = "viridis", normalise: bool = True, panel_size: float = 3.2, extent=None,
+              top_down: bool = True):
     """A row (or grid) of 2-D maps with titles.
+
+    top_down: the maps are top-down arrays (drawn with ``TOP_DOWN_ORIGIN``); False for camera
+    views, drawn as ordinary images.
 
     background: an (H, W, 3) image drawn first (its own panel, "image"). target: (H, W) bool of
     the cells of the named object, outlined. argmax: mark each map's maximum, green when it lies
@@ -69,11 +74,12 @@ def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | No
             ax.text(0.5, 0.5, "no crop retrieved", ha="center", va="center", transform=ax.transAxes)
             continue
         m = _numpy(m)
+        origin = TOP_DOWN_ORIGIN if top_down else "upper"
         if m.ndim == 3:
-            ax.imshow(m, extent=extent)
+            ax.imshow(m, extent=extent, origin=origin)
         else:
             kw = dict(vmin=0, vmax=1) if normalise else {}
-            ax.imshow(m, cmap=cmap, extent=extent, **kw)
+            ax.imshow(m, cmap=cmap, extent=extent, origin=origin, **kw)
             if argmax:
                 u, v = np.unravel_index(int(np.nanargmax(m)), m.shape)
                 if target is None or target.shape != m.shape:
@@ -139,11 +145,11 @@ def plot_crop_sources(colormap: np.ndarray, pixels: Sequence[tuple[int, int]], p
     from matplotlib.patches import Rectangle
 
     fig, ax = plt.subplots(figsize=(3.6, 6.2))
-    ax.imshow(colormap)
+    show_top_down(ax, colormap)
     half = crop_size // 2
     for (u, v), phrase in zip(pixels, phrases):
         ax.add_patch(Rectangle((v - half - 0.5, u - half - 0.5), crop_size, crop_size, fill=False, ec="white", lw=1.5))
-        ax.annotate(phrase, (v, u - half), xytext=(0, 3), textcoords="offset points", color="white",
+        ax.annotate(phrase, (v, u + half), xytext=(0, 3), textcoords="offset points", color="white",
                     ha="center", va="bottom", fontsize=8)
     ax.set_title(title, fontsize=9)
     _clean(ax)
@@ -163,7 +169,7 @@ def plot_crop_gallery(crops: np.ndarray, titles: Sequence[str], ncols: int = 8, 
     for ax in axes.flat:
         ax.axis("off")
     for ax, crop, title in zip(axes.flat, crops[:n], titles[:n]):
-        ax.imshow(crop)
+        show_top_down(ax, crop)
         ax.set_title(title, fontsize=8)
     fig.tight_layout()
     return fig
@@ -219,12 +225,12 @@ def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
     for ax, view in zip(axes[0], obs.views):
         ax.imshow(view.rgb)
         ax.set_title(view.camera.name)
-    axes[0, 3].imshow(obs.top_down.colormap)
+    show_top_down(axes[0, 3], obs.top_down.colormap)
     axes[0, 3].set_title("top-down colormap")
     for row, (pm, bodies) in zip(axes[1:], ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"]))):
         target = np.isin(seg, list(bodies))
         panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
-        row[0].imshow(obs.top_down.colormap)
+        show_top_down(row[0], obs.top_down.colormap)
         row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
         row[0].set_title(f"target: {pm.phrase!r}")
         for ax, (name, m) in zip(row[1:], panels):
@@ -232,7 +238,7 @@ def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
                 ax.text(0.5, 0.5, "no crop retrieved\n(fused = textual)", ha="center", va="center")
                 ax.set_title(name)
                 continue
-            ax.imshow(m, vmin=0, vmax=1, cmap="viridis")
+            show_top_down(ax, m, vmin=0, vmax=1, cmap="viridis")
             ax.contour(target, levels=[0.5], colors="white", linewidths=1)
             (u, v), hit = argmax_on_target(m, seg, bodies)
             ax.plot(v, u, "x", color="lime" if hit else "red", ms=12, mew=3)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import textwrap
 from typing import Sequence
 
-from .style import _clean, _plt, world_extent
+from .style import _clean, _plt, show_top_down
 
 
 def plot_views(obs, depth: bool = True):
@@ -34,15 +34,14 @@ def plot_top_down(top, title: str = ""):
     """The fused top-down ``TopDown`` maps: colormap and heightmap (cm), axes in world metres."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(7.5, 6.5))
-    ext = world_extent(top.grid)
-    axes[0].imshow(top.colormap, extent=ext)
+    show_top_down(axes[0], top.colormap, top.grid)
     axes[0].set_title("colormap")
-    im = axes[1].imshow(100 * top.heightmap, extent=ext, cmap="viridis")
+    im = show_top_down(axes[1], 100 * top.heightmap, top.grid, cmap="viridis")
     axes[1].set_title("heightmap (cm above the table)")
     fig.colorbar(im, ax=axes[1], fraction=0.07)
     for ax in axes:
         ax.set_xlabel("world x (m)")
-    axes[0].set_ylabel("world y (m)  (row u grows downwards)")
+    axes[0].set_ylabel("world y (m)  (row u grows upwards)")
     fig.suptitle(title)
     fig.tight_layout()
     return fig
@@ -54,7 +53,7 @@ def plot_task_gallery(tops: Sequence, titles: Sequence[str], ncols: int = 5):
     nrows = -(-len(tops) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(2.6 * ncols, 4.6 * nrows), squeeze=False)
     for ax, top, title in zip(axes.flat, tops, titles):
-        ax.imshow(top.colormap, extent=world_extent(top.grid))
+        show_top_down(ax, top.colormap, top.grid)
         ax.set_title(textwrap.fill(title, 28), fontsize=8)
     for ax in axes.flat:
         _clean(ax)
@@ -70,7 +69,7 @@ def plot_episode(observations: Sequence, actions: Sequence, rewards: Sequence[fl
     fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 5.5), squeeze=False)
     for t, (ax, obs) in enumerate(zip(axes[0], observations)):
         top = obs.top_down
-        ax.imshow(top.colormap, extent=world_extent(top.grid))
+        show_top_down(ax, top.colormap, top.grid)
         _clean(ax)
         if t < len(actions):
             a = actions[t]

@@ -18,12 +18,12 @@ import io
 import numpy as np
 from matplotlib.figure import Figure
 
-from ...models import decode_action
 from ...training.augment import TopDownSample
 from ...training.trainer import learning_curve
+from .models import draw_action_map, draw_pose
+from .style import show_top_down
 
 PICK_COLOR, PLACE_COLOR = "#00e5ff", "#ff3d00"
-ARROW = 18  # cells; the yaw arrow's length on a 320 x 160 map
 
 
 def to_png(fig: Figure, dpi: int = 80) -> bytes:
@@ -41,20 +41,8 @@ def _colormap(sample_or_map) -> np.ndarray:
     return arr / 255.0 if arr.dtype == np.uint8 else arr
 
 
-def draw_pose(ax, uv, yaw: float, color: str, label: str | None = None) -> None:
-    """A marker at (row u, column v) and an arrow along the tool yaw.
-
-    World yaw turns x towards y; on the map x is the column and y the row, so the arrow's
-    (d column, d row) is (cos yaw, sin yaw). With ``origin='lower'`` rows grow upwards, matching y.
-    """
-    u, v = float(uv[0]), float(uv[1])
-    ax.plot(v, u, "o", ms=7, mfc="none", mec=color, mew=2, label=label)
-    ax.annotate("", xy=(v + ARROW * np.cos(yaw), u + ARROW * np.sin(yaw)), xytext=(v, u),
-                arrowprops=dict(arrowstyle="->", color=color, lw=2))
-
-
 def show_map(ax, colormap, title: str = "") -> None:
-    ax.imshow(_colormap(colormap), origin="lower")
+    show_top_down(ax, _colormap(colormap))
     ax.set_title(title, fontsize=9)
     ax.set_axis_off()
 
@@ -102,32 +90,16 @@ def learning_curve_figure(history: list[dict], window: int = 10, title: str = ""
     return fig
 
 
-def map_argmax(logits) -> tuple[int, int, int]:
-    """(row, column, bin) of the maximum of an (n, H, W) map (tensor or array)."""
-    import torch
-
-    return decode_action(torch.as_tensor(logits))
-
-
-def draw_action_map(ax, colormap, logits, title: str, color: str) -> None:
-    """max over rotations of an (n, H, W) logit map, as a softmax heat map over the scene, argmax marked."""
-    logits = np.asarray(logits, dtype=np.float64)
-    heat = logits.max(0)
-    heat = np.exp(heat - heat.max())
-    show_map(ax, colormap, title)
-    ax.imshow(heat / heat.max(), origin="lower", cmap="magma", alpha=0.6)
-    u, v, i = map_argmax(logits)
-    n = logits.shape[0]
-    draw_pose(ax, (u, v), 2 * np.pi * i / n, color)
-
-
 def action_maps_figure(colormap, decisions: dict, suptitle: str = "") -> Figure:
     """One column pair (pick, place) per entry of ``decisions`` {name: Decision}."""
     fig = Figure(figsize=(2.2 * 2 * len(decisions), 4.4))
     axes = np.atleast_1d(fig.subplots(1, 2 * len(decisions)))
     for k, (name, d) in enumerate(decisions.items()):
-        draw_action_map(axes[2 * k], colormap, d.pick_map.numpy(), f"{name}: pick", PICK_COLOR)
-        draw_action_map(axes[2 * k + 1], colormap, d.place_map.numpy(), f"{name}: place", PLACE_COLOR)
+        for ax, role, logits, color in ((axes[2 * k], "pick", d.pick_map, PICK_COLOR),
+                                        (axes[2 * k + 1], "place", d.place_map, PLACE_COLOR)):
+            draw_action_map(ax, logits, _colormap(colormap), color)
+            ax.set_title(f"{name}: {role}", fontsize=9)
+            ax.set_axis_off()
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
     return fig
@@ -146,7 +118,7 @@ def relevancy_figure(colormap, relevancy, suptitle: str = "") -> Figure:
             if m is None:
                 ax.set_title(f"{name}: no crop retrieved", fontsize=9)
                 continue
-            ax.imshow(m, origin="lower", cmap="viridis", vmin=0, vmax=1)
+            show_top_down(ax, m, cmap="viridis", vmin=0, vmax=1)
             u, v = np.unravel_index(np.argmax(m), m.shape)
             ax.plot(v, u, "+", color="white", ms=12, mew=2)
             ax.set_title(name, fontsize=9)
@@ -202,6 +174,6 @@ def sample_efficiency_figure(results: dict, names: dict[str, str] | None = None,
     return fig
 
 
-__all__ = ["action_maps_figure", "augmentation_figure", "draw_labels", "draw_pose", "draw_sample",
-           "learning_curve_figure", "map_argmax", "relevancy_figure", "sample_efficiency_figure", "scores_figure",
+__all__ = ["action_maps_figure", "augmentation_figure", "draw_labels", "draw_sample",
+           "learning_curve_figure", "relevancy_figure", "sample_efficiency_figure", "scores_figure",
            "show_map", "to_png"]
