@@ -3,7 +3,7 @@
     python benchmarks/bench_models.py                    # 320 x 160, batch 8, 1 and 2 threads
     python benchmarks/bench_models.py --no-baselines --threads 1 --repeats 5
 
-Goals on 2 CPU cores (issue 4): one action (pick + place inference, batch 1) <= 0.3 s; one
+Goals on 2 CPU cores: one action (pick + place inference, batch 1) <= 0.3 s; one
 training step at batch 8 <= 0.5 s. The training step timed is exactly what the trainer runs:
 ``logits`` of pick and place (native resolution), ``action_map_loss`` on both, backward, Adam.
 

@@ -4,7 +4,7 @@
                                          [--compare "no smoothing,views p=24 s=16"] [--no-vit]
 
 Prints, with the bundled tiny-sim checkpoint:
-1. held-out caption accuracy (``pretrain.evaluate``, the backends engineer's evaluation);
+1. held-out caption accuracy (``clip.pretrain.train.evaluate``);
 2. for every task (--tasks; default one variant of each registered task, plus put-block-in-bowl
    with unseen colours), on the first N test seeds, the fraction of scenes whose map argmax lies
    on a body the phrase names (pick: the first goal's objects, place: its target bodies;

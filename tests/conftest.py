@@ -17,7 +17,7 @@ def env():
 
 def pytest_addoption(parser):
     parser.addoption("--oracle-seeds", type=int, default=2,
-                     help="test seeds per task variant in tests/test_tasks.py's oracle check (the issue's: 20)")
+                     help="test seeds per task variant in tests/test_tasks.py's oracle check (20 for the full check)")
 
 
 @pytest.fixture

@@ -1,7 +1,7 @@
 """Equivariance of the GEM heads (Eq. 4, Eq. 5), with mutation controls that must fail the same checks.
 
-Inputs whose transformed version is exact (rot90, analytic blob scenes), thresholds from the
-reference notes (4.2), and every passing check paired with broken variants that it rejects.
+Inputs whose transformed version is exact (rot90, analytic blob scenes), the thresholds of
+``EquivarianceReport.passed``, and every passing check paired with broken variants that it rejects.
 """
 import math
 

@@ -48,7 +48,7 @@ def test_resampled_and_rot90_paths_agree_at_90_degrees():
 
 def test_stack_of_analytic_kernel_matches_analytic_rotation():
     # Anisotropic blob kernel rendered at 0 deg, rotated by the stack; compared with the same blob
-    # rendered at each bin's angle. Bicubic: a few percent (reference notes 3.2: 3.6 %).
+    # rendered at each bin's angle. Bicubic: a few percent (3.6 % when measured).
     rng = np.random.default_rng(0)
     obj = scenes.chiral_object(rng, 2, 4.0)
     k, n = 15, 12

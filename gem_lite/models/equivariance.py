@@ -58,7 +58,7 @@ class EquivarianceReport:
     n_trials: int
 
     def passed(self, c4_tol: float = 1e-4, arbitrary_tol: float = 0.05, min_success: float = 0.9) -> bool:
-        """The thresholds of the issue (reference notes 4.2)."""
+        """The kit's pass thresholds (``tests/test_equivariance.py``, notebook 04)."""
         ok = (self.c4_error < c4_tol and self.arbitrary_error < arbitrary_tol and self.success >= min_success
               and self.absolute_bin_within1 >= min_success and self.absolute_px_error < 1.5
               and self.angular_contrast > 0.1)

@@ -56,7 +56,7 @@ class PickConfig(ConfigBase):
     1 = full resolution, 4x the correlation cost."""
     interpolation: str = "bicubic"
     """grid_sample mode for off-axis kernel bins; bicubic avoids bilinear's pull of the argmax
-    towards axis-aligned bins (reference notes 3.4)."""
+    towards axis-aligned bins."""
     correlation: str = "auto"
     """"conv2d", "fft" or "auto" (FFT from k = 17 up, ``rotation.FFT_FROM_KERNEL``)."""
     ablation: Ablation = field(default_factory=Ablation)

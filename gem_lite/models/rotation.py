@@ -25,7 +25,7 @@ import torch.nn.functional as F
 FFT_FROM_KERNEL = 17
 """``correlate(method="auto")`` uses the FFT from this kernel size up. Measured here (2 shared
 cores, batch 8, 160 x 80, n = 36): grouped conv2d fwd+bwd is 2-4x faster at k = 9, the two are
-level at k = 17, and the FFT wins clearly from k = 33 (reference notes, section 3.7)."""
+level at k = 17, and the FFT wins clearly from k = 33."""
 
 FFT_ROTATION_CHUNK = 12
 """Rotations per FFT product; bounds the complex (B, chunk, C, Hf, Wf) intermediate."""
@@ -61,7 +61,7 @@ def soft_disk_mask(k: int, edge: float = 2.0, device=None, dtype=torch.float32) 
 
     r = (k - 1) / 2 is the inscribed radius. Content outside the inscribed disk leaves the window
     when the kernel rotates, so keeping it would break equivariance; the soft edge halves the
-    error of a hard disk for rough kernels (reference notes, 3.3). Radially symmetric on the pixel
+    error of a hard disk for rough kernels. Radially symmetric on the pixel
     grid, hence exactly invariant under rot90.
     """
     check_kernel_size(k)

@@ -8,7 +8,7 @@ is Lemma 1 of the proof. For multiples of 90 degrees this is exact; for other bi
 interpolation error (measured by ``gem_lite.models.check_equivariance``).
 
 Band limit: a freshly initialised psi emits white-noise-like kernels, which rotate badly (8-13 %
-error at 30 degrees, reference notes 3.3). psi therefore emits an m x m kernel, m = (k + 1) / 2,
+error at 30 degrees, the ``arbitrary_error`` of ``check_equivariance``). psi therefore emits an m x m kernel, m = (k + 1) / 2,
 and upsamples it bicubically to k x k (align_corners: the m samples land on every other pixel), so
 the kernel never holds frequencies above half the pixel Nyquist limit.
 """

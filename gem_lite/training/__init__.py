@@ -1,1 +1,1 @@
-"""Few-shot training of GEM and the baselines (step 4 of the kit; this package is growing)."""
+"""Few-shot training of GEM and the baselines: demonstrations -> examples -> trainer -> checkpoint -> agent."""

@@ -5,7 +5,7 @@ Pipeline (every step seeded by one ``np.random.Generator``):
 1. ``random_scene``: 4-10 objects of the kinds in ``OBJECT_KINDS`` (data-driven: a new task adds
    its object kinds there and retrains) in any of their labels (the 11 benchmark colours, or the
    stands' fixed brown shades), some blocks resting in bowls, random yaw; built by the
-   ``pretrain_objects`` adapters and rendered by ``gem_lite.sim`` (three RealSense views + fused
+   ``pretrain.objects`` adapters and rendered by ``gem_lite.sim`` (three RealSense views + fused
    top-down map). Part kinds (the mug handle) are regions of their whole objects.
 2. ``cut_contexts``: for every object visible in a source image (the top-down colormap or one of
    the views), a square *context* window around it at native resolution, zero-padded at borders,
@@ -39,7 +39,7 @@ class ObjectKind:
     """One object kind the tasks name, as data.
 
     name / plural: the noun the instructions use ({o} / {os} in templates). builder: a
-    ``pretrain_objects`` builder ``(client, rgba, position, yaw, rng) -> body ids``; None for a
+    ``pretrain.objects`` builder ``(client, rgba, position, yaw, rng) -> body ids``; None for a
     *part* kind. radius: footprint radius (m) for non-overlapping placement. labels: the words
     that tell this kind's classes apart ({c}): the 11 colours, fixed brown shades, or one label.
     templates: its captions; a template without "{c}" names the kind only, so it is a correct
@@ -380,7 +380,7 @@ def sample_batch(pool: ContextPool, rng: np.random.Generator, batch_size: int, i
     A kind is drawn by ``ObjectKind.weight`` (so the 18 shapes do not crowd out the blocks and
     bowls), then a class of it present in the pool, then a random context of that class; the table
     class with probability ``cfg.p_empty``. kind-only[i]: caption i names its kind but no colour
-    (a positive for every class of that kind, see ``pretrain.clip_loss``). Crops get a random flip
+    (a positive for every class of that kind, see ``train.clip_loss``). Crops get a random flip
     and 90-degree turn.
     """
     by_class = [np.flatnonzero(pool.classes == k) for k in range(N_CLASSES + 1)]

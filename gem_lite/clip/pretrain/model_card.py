@@ -34,7 +34,7 @@ def _kind_rows(m: dict, e: dict) -> str:
 
 
 def render_card(meta: dict, checkpoint: Path) -> str:
-    """Markdown text of the card for ``meta`` (as returned by ``pretrain.pretrain``)."""
+    """Markdown text of the card for ``meta`` (as returned by ``train.pretrain``)."""
     cfg, m, e = meta["config"], meta["metrics"]["mixed"], meta["metrics"]["extractor"]
     vision = model_config()["vision_cfg"]
     px, patch = vision["image_size"], vision["patch_size"]
@@ -70,15 +70,15 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
 - Image: ViT, {px} x {px} input, patch {patch} ({(px // patch) ** 2} tokens), width {vision['width']}, {vision['layers']} layers. Text: context 16 tokens, width 128,
   3 layers. Joint embedding 128. 7.8 M parameters (6.3 M in the token table, almost all untrained).
 - File: fp16, {size_mb:.1f} MB, sha256 `{sha}`. The token-table rows training never touched are
-  regenerated from `table_seed` = {cfg['table_seed']} instead of stored (see `tiny_clip.py`).
+  regenerated from `table_seed` = {cfg['table_seed']} instead of stored (see `clip/tiny_clip.py`).
 - Input normalisation: OpenAI CLIP mean/std; any crop is squashed to {px} x {px} (bilinear, antialiased).
 
 ## Training recipe
 - Data: {cfg['n_scenes']} random scenes (seed {cfg['seed']}) of 4-10 objects of the kinds of
-  `pretrain_data.OBJECT_KINDS` (drawn by weight: blocks and bowls 2, the 18 kitting shapes 0.3 each,
+  `clip.pretrain.data.OBJECT_KINDS` (drawn by weight: blocks and bowls 2, the 18 kitting shapes 0.3 each,
   the 20 kit holes 0.1 each, every other kind 1) in all 11 benchmark colours (stand tiles in their
   fixed brown shades, kit holes dark grey on a brown plate piece, blocks sometimes resting in bowls),
-  built by `pretrain_objects` from the tasks' own asset functions and rendered by `gem_lite.sim`
+  built by `clip.pretrain.objects` from the tasks' own asset functions and rendered by `gem_lite.sim`
   from the three RealSense views (240 x 320) and fused top-down (320 x 160), UR5 arm in view;
   {meta['n_train_contexts']} object/part/table context windows from all four sources (a mug's handle
   is its own part context: the mug pixels beyond its 3 cm radius along the handle's axis). Each step

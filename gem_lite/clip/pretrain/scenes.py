@@ -2,7 +2,7 @@
 
 One headless pybullet client holds the benchmark table, the UR5 arm at home (it shows in the camera
 views, as in every episode) and the objects of one ``random_scene`` at a time, built by the
-``ObjectKind.builder`` adapters of ``pretrain_objects``. Each scene is
+``ObjectKind.builder`` adapters of ``pretrain.objects``. Each scene is
 rendered from the three RealSense views (``gem_lite.sim.camera.render``) and fused into the
 top-down colormap (``Observation.from_views``), then ``cut_contexts`` runs on all four sources.
 No physics steps: objects are posed exactly where ``random_scene`` put them.

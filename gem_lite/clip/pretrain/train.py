@@ -2,7 +2,7 @@
 
 Recipe (all in ``PretrainConfig``; the bundled checkpoint's values are in its model card):
 
-1. Render ``n_scenes`` random scenes (``pretrain_scenes.render_pool``) and cut object contexts from
+1. Render ``n_scenes`` random scenes (``scenes.render_pool``) and cut object contexts from
    the top-down map and the three views; render ``n_eval_scenes`` more, never used for training.
 2. Train a random-init tiny-sim (``tiny_clip.create``) with the CLIP loss, made multi-positive:
    captions of the same class in a batch are all correct (``clip_loss``). AdamW, linear warm-up
