@@ -9,7 +9,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .style import HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, _clean, _numpy, _plt
+from ...relevancy.metrics import argmax_on_target
+from .style import (HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, TOP_DOWN_ORIGIN, _clean, _numpy, _plt,
+                    show_top_down)
 
 
 def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3), coverage: np.ndarray | None = None):
@@ -43,12 +45,16 @@ def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3)
 
 def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | None = None,
               target: np.ndarray | None = None, argmax: bool = True, ncols: int | None = None,
-              cmap: str = "viridis", normalise: bool = True, panel_size: float = 3.2, extent=None):
+              cmap: str = "viridis", normalise: bool = True, panel_size: float = 3.2, extent=None,
+              top_down: bool = True):
     """A row (or grid) of 2-D maps with titles.
+
+    top_down: the maps are top-down arrays (drawn with ``TOP_DOWN_ORIGIN``); False for camera
+    views, drawn as ordinary images.
 
     background: an (H, W, 3) image drawn first (its own panel, "image"). target: (H, W) bool of
     the cells of the named object, outlined. argmax: mark each map's maximum, green when it lies
-    on ``target`` (the ``relevancy.tool.argmax_on_target`` rule, without its hole tolerance),
+    on ``target`` (the ``relevancy.metrics.argmax_on_target`` rule, without its hole tolerance),
     red when not, white without a target of the map's shape. A ``None`` map draws a "nothing retrieved" panel. normalise: share [0, 1].
     """
     plt = _plt()
@@ -68,11 +74,12 @@ def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | No
             ax.text(0.5, 0.5, "no crop retrieved", ha="center", va="center", transform=ax.transAxes)
             continue
         m = _numpy(m)
+        origin = TOP_DOWN_ORIGIN if top_down else "upper"
         if m.ndim == 3:
-            ax.imshow(m, extent=extent)
+            ax.imshow(m, extent=extent, origin=origin)
         else:
             kw = dict(vmin=0, vmax=1) if normalise else {}
-            ax.imshow(m, cmap=cmap, extent=extent, **kw)
+            ax.imshow(m, cmap=cmap, extent=extent, origin=origin, **kw)
             if argmax:
                 u, v = np.unravel_index(int(np.nanargmax(m)), m.shape)
                 if target is None or target.shape != m.shape:
@@ -114,7 +121,7 @@ def plot_point_cloud(points: np.ndarray, values: np.ndarray, max_points: int = 1
 
 
 def plot_rates(rates: Mapping[str, tuple[float, float]], n_scenes: int, title: str = ""):
-    """Grouped bars of (pick rate, place rate) per setting, in percent (``lessons.hit_rates``)."""
+    """Grouped bars of (pick rate, place rate) per setting, in percent (``relevancy.metrics.hit_rates``)."""
     plt = _plt()
     names = list(rates)
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2.5, 3.2))
@@ -138,11 +145,11 @@ def plot_crop_sources(colormap: np.ndarray, pixels: Sequence[tuple[int, int]], p
     from matplotlib.patches import Rectangle
 
     fig, ax = plt.subplots(figsize=(3.6, 6.2))
-    ax.imshow(colormap)
+    show_top_down(ax, colormap)
     half = crop_size // 2
     for (u, v), phrase in zip(pixels, phrases):
         ax.add_patch(Rectangle((v - half - 0.5, u - half - 0.5), crop_size, crop_size, fill=False, ec="white", lw=1.5))
-        ax.annotate(phrase, (v, u - half), xytext=(0, 3), textcoords="offset points", color="white",
+        ax.annotate(phrase, (v, u + half), xytext=(0, 3), textcoords="offset points", color="white",
                     ha="center", va="bottom", fontsize=8)
     ax.set_title(title, fontsize=9)
     _clean(ax)
@@ -162,7 +169,7 @@ def plot_crop_gallery(crops: np.ndarray, titles: Sequence[str], ncols: int = 8, 
     for ax in axes.flat:
         ax.axis("off")
     for ax, crop, title in zip(axes.flat, crops[:n], titles[:n]):
-        ax.imshow(crop)
+        show_top_down(ax, crop)
         ax.set_title(title, fontsize=8)
     fig.tight_layout()
     return fig
@@ -192,7 +199,7 @@ def plot_retrieval(phrases: Sequence[str], best_scores: Sequence[float], best_ph
 
 
 def plot_sweeps(results: Mapping[str, object]):
-    """``lessons.SweepResult`` per setting, one panel each: pick and place argmax-on-target rates
+    """``relevancy.metrics.SweepResult`` per setting, one panel each: pick and place argmax-on-target rates
     against the text-visual ratio w, with the fraction of phrases that retrieved a crop."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(results), figsize=(4.3 * len(results), 3.4), squeeze=False, sharey=True)
@@ -205,5 +212,40 @@ def plot_sweeps(results: Mapping[str, object]):
         ax.set_title(f"{name}\ncrop retrieved for {100 * r.retrieved:.0f} % of phrases", fontsize=9)
     axes[0, 0].set_ylabel("argmax on target (%)")
     axes[0, 0].legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
+    """Matplotlib figure: the views and top-down colormap, then per phrase its textual, visual and
+    fused maps with the target outlined (white) and the argmax marked (x: green on target, red off)."""
+    plt = _plt()
+    seg = obs.top_down.segmentation
+    fig, axes = plt.subplots(3, 4, figsize=(13, 12), gridspec_kw={"height_ratios": [0.8, 1.6, 1.6]})
+    for ax, view in zip(axes[0], obs.views):
+        ax.imshow(view.rgb)
+        ax.set_title(view.camera.name)
+    show_top_down(axes[0, 3], obs.top_down.colormap)
+    axes[0, 3].set_title("top-down colormap")
+    for row, (pm, bodies) in zip(axes[1:], ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"]))):
+        target = np.isin(seg, list(bodies))
+        panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
+        show_top_down(row[0], obs.top_down.colormap)
+        row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
+        row[0].set_title(f"target: {pm.phrase!r}")
+        for ax, (name, m) in zip(row[1:], panels):
+            if m is None:
+                ax.text(0.5, 0.5, "no crop retrieved\n(fused = textual)", ha="center", va="center")
+                ax.set_title(name)
+                continue
+            show_top_down(ax, m, vmin=0, vmax=1, cmap="viridis")
+            ax.contour(target, levels=[0.5], colors="white", linewidths=1)
+            (u, v), hit = argmax_on_target(m, seg, bodies)
+            ax.plot(v, u, "x", color="lime" if hit else "red", ms=12, mew=3)
+            ax.set_title(f"{name}: {'on' if hit else 'off'} target")
+    for ax in axes.flat:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(title)
     fig.tight_layout()
     return fig
