@@ -68,18 +68,28 @@ def render_scenes(env: Environment, task: str, split: str, n: int, first_seed: i
     return out
 
 
-def find_scene(env: Environment, task: str, split: str, accept: Callable[[Scene], bool],
-               max_seeds: int = 50, first_seed: int | None = None) -> Scene:
-    """The first scene of ``split`` (in seed order) for which ``accept(scene)`` is true.
+def find_scenes(env: Environment, task: str, split: str, n: int, accept: Callable[[Scene], bool],
+                max_seeds: int = 50, first_seed: int | None = None) -> list[Scene]:
+    """The first ``n`` scenes of ``split`` (in seed order) for which ``accept(scene)`` is true.
 
-    Raises ValueError after ``max_seeds`` seeds, naming the task and split.
+    Raises ValueError when ``max_seeds`` seeds hold fewer, naming the task and split.
     """
+    out = []
     for seed in split_seeds(split, max_seeds, first_seed):
         obs, info = env.reset(task, seed, split)
         scene = Scene(obs, info, parse_instruction(info["instruction"], task))
         if accept(scene):
-            return scene
-    raise ValueError(f"no scene of {task!r} ({split}) among the first {max_seeds} seeds is accepted")
+            out.append(scene)
+            if len(out) == n:
+                return out
+    raise ValueError(f"only {len(out)} of {n} scenes of {task!r} ({split}) among the first {max_seeds} seeds "
+                     f"are accepted")
+
+
+def find_scene(env: Environment, task: str, split: str, accept: Callable[[Scene], bool],
+               max_seeds: int = 50, first_seed: int | None = None) -> Scene:
+    """The first scene of ``split`` (in seed order) for which ``accept(scene)`` is true."""
+    return find_scenes(env, task, split, 1, accept, max_seeds, first_seed)[0]
 
 
 def run_relevancy(task: str, seed: int, instruction: str | None = None, backend: str = "tiny-sim",

@@ -6,7 +6,7 @@ import pytest
 
 from gem_lite.relevancy import metrics
 from gem_lite.relevancy.metrics import argmax_on_target
-from gem_lite.relevancy_report import find_scene, oracle_database, render_scenes
+from gem_lite.relevancy_report import find_scene, find_scenes, oracle_database, render_scenes
 
 
 # ---- simulator + bundled tiny-sim ---------------------------------------
@@ -28,6 +28,10 @@ def test_render_and_find_scene(env):
     assert found.seed == 10005
     with pytest.raises(ValueError, match="first 2 seeds"):
         find_scene(env, TASK, "test", lambda s: False, max_seeds=2)
+    every_other = find_scenes(env, TASK, "test", 2, lambda s: s.seed % 4 == 3)  # 10003, 10007
+    assert [s.seed for s in every_other] == [10003, 10007]
+    with pytest.raises(ValueError, match="only 1 of 2 scenes"):
+        find_scenes(env, TASK, "test", 2, lambda s: s.seed == 10001, max_seeds=3)
 
 
 def test_best_matches_and_ratio_sweep(env, backend):
