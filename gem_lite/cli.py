@@ -16,7 +16,39 @@ import sys
 import time
 from pathlib import Path
 
+from .errors import DataError, GemLiteError, InputError
 from .io import atomic_write_json
+
+MAX_EPISODES = 10000
+"""Upper bound of --episodes / --n: a typo like 1000000000 is refused instead of allocating its seeds."""
+
+
+def count(low: int, high: int = MAX_EPISODES):
+    """argparse type: an integer in [low, high]; argparse names the flag in its error."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be between {low} and {high}, got {value}")
+        return value
+    parse.__name__ = "count"
+    return parse
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (a learning rate)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number above 0, got {text}")
+    return value
+
+
+SEED = count(0, 2**31 - 1)
 
 
 def _env_config(args):
@@ -59,11 +91,15 @@ def cmd_replay(args) -> None:
 
     episodes = load_episodes(episode_dir(args.data, args.task, args.split))
     if not 0 <= args.episode < len(episodes):
-        raise ValueError(f"--episode {args.episode} is out of range: the dataset holds {len(episodes)} episodes")
+        raise InputError(f"--episode {args.episode} is out of range: the dataset holds {len(episodes)} episodes")
     episode = episodes[args.episode]
     _, rewards = replay_episode(episode, args.html)
     print(f"wrote {args.html}: seed {episode.seed}, replayed reward {sum(rewards):.2f} "
           f"(stored {episode.meta['total_reward']:.2f})")
+    if abs(sum(rewards) - episode.meta["total_reward"]) > 1e-6:  # the simulator is deterministic
+        raise DataError(f"{episode.path} replays to reward {sum(rewards):.2f}, not its stored "
+                        f"{episode.meta['total_reward']:.2f}: it was recorded by another simulator version; "
+                        "collect it again with this one")
 
 
 def cmd_train(args) -> None:
@@ -121,22 +157,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("collect", help="collect oracle demonstrations (resumes where it stopped)")
     sim_options(p)
-    p.add_argument("--n", type=int, required=True, help="number of successful demonstrations wanted")
+    p.add_argument("--n", type=count(1), required=True, help="number of successful demonstrations wanted")
     p.add_argument("--data", required=True, help="dataset root; episodes go to DATA/TASK-SPLIT/")
     p.add_argument("--no-views", action="store_true", help="store only the top-down maps, not the raw views")
     p.set_defaults(func=cmd_collect)
 
     p = sub.add_parser("oracle", help="run the scripted oracle and report its score")
     sim_options(p)
-    p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--first-seed", type=int, default=None, help="start of the seed sequence (default: the split's)")
+    p.add_argument("--episodes", type=count(1), default=20)
+    p.add_argument("--first-seed", type=SEED, default=None, help="start of the seed sequence (default: the split's)")
     p.add_argument("--json", default=None, help="write per-episode records here")
     p.set_defaults(func=cmd_oracle)
 
     p = sub.add_parser("replay", help="write a self-contained HTML replay of a stored episode")
     sim_options(p)
     p.add_argument("--data", required=True)
-    p.add_argument("--episode", type=int, default=0, help="index of the episode in the dataset (by seed)")
+    p.add_argument("--episode", type=count(0, 10**6), default=0, help="index of the episode in the dataset (by seed)")
     p.add_argument("--html", required=True)
     p.set_defaults(func=cmd_replay)
 
@@ -146,16 +182,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train GEM or a baseline on stored demonstrations (resumes --out)")
     p.add_argument("--task", required=True, action="append", help="task to train on; repeat for one multi-task model")
-    p.add_argument("--demos", type=int, required=True, help="training demonstrations per task")
+    p.add_argument("--demos", type=count(1), required=True, help="training demonstrations per task")
     p.add_argument("--data", required=True, help="dataset root (from gem-lite collect)")
     p.add_argument("--out", required=True, help="checkpoint file; an existing one of the same run is resumed")
     p.add_argument("--model", default="gem", choices=POLICIES)
     p.add_argument("--ablation", default="none", choices=ablation_names(), help="a Table III switch (GEM only)")
-    p.add_argument("--steps", type=int, default=TrainConfig.steps)
-    p.add_argument("--batch-size", type=int, default=TrainConfig.batch_size)
-    p.add_argument("--lr", type=float, default=TrainConfig.lr)
-    p.add_argument("--seed", type=int, default=0, help="weights, batch order and augmentation")
-    p.add_argument("--val-demos", type=int, default=4, help="validation demos per task (collected on val seeds)")
+    p.add_argument("--steps", type=count(1, 10**7), default=TrainConfig.steps)
+    p.add_argument("--batch-size", type=count(1, 4096), default=TrainConfig.batch_size)
+    p.add_argument("--lr", type=positive_float, default=TrainConfig.lr)
+    p.add_argument("--seed", type=SEED, default=0, help="weights, batch order and augmentation")
+    p.add_argument("--val-demos", type=count(0), default=4, help="validation demos per task (collected on val seeds)")
     p.add_argument("--backend", default="tiny-sim", help="relevancy CLIP backend")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(func=cmd_train)
@@ -164,8 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ckpt", required=True)
     p.add_argument("--task", required=True)
     p.add_argument("--split", default="test", choices=("train", "val", "test"))
-    p.add_argument("--episodes", type=int, default=50)
-    p.add_argument("--first-seed", type=int, default=None)
+    p.add_argument("--episodes", type=count(1), default=50)
+    p.add_argument("--first-seed", type=SEED, default=None)
     p.add_argument("--json", default=None, help="write per-episode records here")
     p.add_argument("--html", default=None, help="write a replay of the first episode here")
     p.add_argument("--device", default="cpu")
@@ -181,10 +217,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand. A ``GemLiteError`` (the kit's own, its message says what to do) is
+    printed as one line with exit status 2; any other exception is a bug and keeps its traceback."""
     args = build_parser().parse_args(argv)
     try:
         args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError, FloatingPointError) as e:
+    except GemLiteError as e:
         print(f"gem-lite {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -8,6 +8,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from .errors import InputError
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 ASSETS_DIR = PACKAGE_DIR.parent / "assets"
 """Bundled files made by the kit itself (robot description, tiny-sim CLIP checkpoint)."""
@@ -25,5 +27,5 @@ def resolve_device(device: str | None = None) -> str:
     if device in (None, "auto"):
         return "cuda" if torch.cuda.is_available() else "cpu"
     if device.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"--device {device} asked for CUDA but torch sees no GPU; use --device cpu")
+        raise InputError(f"--device {device} asked for CUDA but torch sees no GPU; use --device cpu")
     return device

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..errors import InputError
 from .core import ConfigBase
 
 
@@ -71,5 +72,5 @@ def ablation_names() -> list[str]:
 def ablation_from_name(name: str) -> Ablation:
     """'no-visual-relevancy' -> Ablation(no_visual_relevancy=True); 'none' -> the full model."""
     if name not in ablation_names():
-        raise ValueError(f"unknown ablation {name!r}; choose one of {', '.join(ablation_names())}")
+        raise InputError(f"unknown ablation {name!r}; choose one of {', '.join(ablation_names())}")
     return Ablation() if name == "none" else Ablation(**{name.replace("-", "_"): True})

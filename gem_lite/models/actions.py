@@ -12,6 +12,7 @@ import torch.nn.functional as F
 
 from gem_lite.perception.geometry import DEFAULT_GRID, Grid, bin_to_yaw, wrap_angle, yaw_to_bin
 
+from ..errors import InputError
 from .core import feature_pixel
 
 
@@ -24,7 +25,7 @@ def decode_action(logits: torch.Tensor):
     | return | three (B,) long tensors, or three ints for an (n, H, W) map: row u, column v, bin |
     """
     if logits.dim() not in (3, 4):
-        raise ValueError(f"logits must be (B, n, H, W) or (n, H, W), got {tuple(logits.shape)}")
+        raise InputError(f"logits must be (B, n, H, W) or (n, H, W), got {tuple(logits.shape)}")
     batched = logits if logits.dim() == 4 else logits[None]
     B, n, H, W = batched.shape
     flat = batched.reshape(B, -1).argmax(1)  # index into the flattened (n, H, W) map
@@ -65,14 +66,14 @@ def action_map_loss(logits: torch.Tensor, target_uv: torch.Tensor, target_bin: t
     ``TINY_GRADIENT`` (no effect on any update) become exact zeros.
     """
     if logits.dim() != 4:
-        raise ValueError(f"logits must be (B, n, h, w) native maps, got {tuple(logits.shape)}")
+        raise InputError(f"logits must be (B, n, h, w) native maps, got {tuple(logits.shape)}")
     B, n, h, w = logits.shape
     if target_uv.shape != (B, 2) or target_bin.shape != (B,):
-        raise ValueError(f"target_uv must be (B={B}, 2) and target_bin (B={B},), got "
+        raise InputError(f"target_uv must be (B={B}, 2) and target_bin (B={B},), got "
                          f"{tuple(target_uv.shape)} and {tuple(target_bin.shape)}")
     cell = feature_pixel(target_uv.long(), stride)  # (B, 2) native cells on the (h, w) grid
     if (cell < 0).any() or (cell[:, 0] >= h).any() or (cell[:, 1] >= w).any():
-        raise ValueError(f"target_uv {target_uv.tolist()} falls outside the {(h * stride, w * stride)} action grid "
+        raise InputError(f"target_uv {target_uv.tolist()} falls outside the {(h * stride, w * stride)} action grid "
                          f"of these (h, w) = {(h, w)} logits at stride {stride}; pass full-resolution pixels")
     target = action_index(cell[:, 0], cell[:, 1], target_bin.long(), n, (h, w))  # (B,) index into n*h*w
     if logits.requires_grad:

@@ -15,6 +15,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..errors import InputError
 from . import rotation
 from .core import ConfigBase, check_inputs, feature_pixel, to_action_grid
 from .place import crop_rotation_stack
@@ -174,7 +175,7 @@ class TwoStream(nn.Module):
 
 def check_clip_grid(clip_grid: torch.Tensor, batch: int, clip_dim: int) -> None:
     if clip_grid.dim() != 4 or clip_grid.shape[:2] != (batch, clip_dim):
-        raise ValueError(f"clip_grid must be (B={batch}, D_clip={clip_dim}, m, n) dense CLIP patch features "
+        raise InputError(f"clip_grid must be (B={batch}, D_clip={clip_dim}, m, n) dense CLIP patch features "
                          f"(from the relevancy code), got {tuple(clip_grid.shape)}")
 
 
@@ -189,7 +190,7 @@ class CLIPortPick(nn.Module):
         super().__init__()
         self.config = c = config or BaselineConfig()
         if c.pick_rotations != 1:
-            raise ValueError("CLIPortPick has one pick bin (pick_rotations=1); rotated CLIP grids are not supported")
+            raise InputError("CLIPortPick has one pick bin (pick_rotations=1); rotated CLIP grids are not supported")
         self.net = TwoStream(c, 1)
 
     def features(self, rgbd: torch.Tensor, text: torch.Tensor, clip_grid: torch.Tensor) -> torch.Tensor:

@@ -17,6 +17,8 @@ import typing
 import torch
 import torch.nn.functional as F
 
+from ..errors import InputError
+
 
 class ConfigBase:
     """Mixin for the model config dataclasses: strict ``from_dict`` and a JSON-ready ``to_dict``."""
@@ -27,7 +29,7 @@ class ConfigBase:
         names = {f.name: f for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - set(names))
         if unknown:
-            raise ValueError(f"unknown {cls.__name__} key(s) {unknown}; valid keys are {sorted(names)}")
+            raise InputError(f"unknown {cls.__name__} key(s) {unknown}; valid keys are {sorted(names)}")
         hints = typing.get_type_hints(cls)
         kwargs = {}
         for key, value in values.items():
@@ -47,17 +49,17 @@ def check_inputs(rgbd: torch.Tensor, text: torch.Tensor | None, relevancy: torch
                  text_dim: int, multiple: int) -> None:
     """Raise a ValueError that says what is wrong with the model inputs and how to fix it."""
     if rgbd.dim() != 4 or rgbd.shape[1] != 4:
-        raise ValueError(f"rgbd must be (B, 4, H, W) (RGB then height), got {tuple(rgbd.shape)}; "
+        raise InputError(f"rgbd must be (B, 4, H, W) (RGB then height), got {tuple(rgbd.shape)}; "
                          "from TopDown.rgbd() (H, W, 4) use torch.from_numpy(x).permute(2, 0, 1)[None]")
     B, _, H, W = rgbd.shape
     if H % multiple or W % multiple:
-        raise ValueError(f"H and W must be multiples of {multiple} (map stride x UNet downsampling), "
+        raise InputError(f"H and W must be multiples of {multiple} (map stride x UNet downsampling), "
                          f"got {(H, W)}; pad or crop the top-down image, or use fewer UNet levels")
     if text is not None and (text.dim() != 2 or text.shape != (B, text_dim)):
-        raise ValueError(f"text must be (B={B}, D={text_dim}) sentence embeddings, got {tuple(text.shape)}; "
+        raise InputError(f"text must be (B={B}, D={text_dim}) sentence embeddings, got {tuple(text.shape)}; "
                          "set text_dim in the config to the CLIP backend's embedding width")
     if relevancy is not None and relevancy.shape != (B, H, W):
-        raise ValueError(f"relevancy must be (B, H, W) = {(B, H, W)}, got {tuple(relevancy.shape)}")
+        raise InputError(f"relevancy must be (B, H, W) = {(B, H, W)}, got {tuple(relevancy.shape)}")
 
 
 def gate_by_relevancy(features: torch.Tensor, relevancy: torch.Tensor | None, stride: int, multiply: bool,
@@ -69,7 +71,7 @@ def gate_by_relevancy(features: torch.Tensor, relevancy: torch.Tensor | None, st
     if not multiply:
         return features
     if relevancy is None:
-        raise ValueError(f"relevancy is None but the model multiplies by it; pass {name} "
+        raise InputError(f"relevancy is None but the model multiplies by it; pass {name} "
                          "or build the model with Ablation(no_relevancy=True)")
     return features * to_feature_grid(relevancy, stride)
 

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from ..errors import InputError
 from . import scenes
 from .actions import decode_action
 from .pick import PickModule
@@ -155,7 +156,7 @@ def distractor(rng, obj, centre, size: int, margin: float, min_dist: float):
         x, y = rng.uniform(margin, size - 1 - margin, 2)
         if math.hypot(x - centre[0], y - centre[1]) >= min_dist:
             return scenes.posed(scenes.mirror(obj, (0.0, 0.0)), x, y, rng.uniform(0, 2 * math.pi))
-    raise ValueError(f"size {size} is too small to hold an object and its distractor; use a larger size")
+    raise InputError(f"size {size} is too small to hold an object and its distractor; use a larger size")
 
 
 def _setup(model, seed):
@@ -215,7 +216,7 @@ def check_place_equivariance(model: PlaceModule, *, size: int = 49, n_trials: in
     C, r = c.feature_channels, (k - 1) / 2
     bins, phi = angle_setup(n, angle_deg)
     if size % 2 == 0:
-        raise ValueError(f"size must be odd for the place check (the C4 pivot is the centre cell), got {size}")
+        raise InputError(f"size must be odd for the place check (the C4 pivot is the centre cell), got {size}")
     centre_uv = torch.full((1, 2), (size - 1) // 2 * s, device=dev)  # action pixel in the centre cell
     key, query = torch.randn(1, C, size, size, device=dev), torch.randn(1, C, size, size, device=dev)
     crops = lambda q, uv: model.kernel_from_query(q.to(dev), uv.to(dev))

@@ -25,6 +25,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..errors import InputError
 from . import rotation
 from .ablations import Ablation
 from .core import ConfigBase, check_inputs, feature_pixel, gate_by_relevancy, to_action_grid
@@ -70,7 +71,7 @@ def crop_rotation_stack(query: torch.Tensor, centres: torch.Tensor, k: int, n: i
     B, C, h, w = query.shape
     check_kernel_size(k)
     if centres.shape != (B, 2) or (centres < 0).any() or (centres[:, 0] >= h).any() or (centres[:, 1] >= w).any():
-        raise ValueError(f"centres must be (B={B}, 2) feature cells inside {(h, w)}, got {centres.tolist()}")
+        raise InputError(f"centres must be (B={B}, 2) feature cells inside {(h, w)}, got {centres.tolist()}")
     extra = math.ceil((math.sqrt(2) - 1) / 2 * k) + 2  # corners of the k window stay inside the big disk
     big = k + 2 * extra
     padded = F.pad(query, (big // 2,) * 4)  # zeros beyond the workspace

@@ -22,6 +22,8 @@ import math
 import torch
 import torch.nn.functional as F
 
+from ..errors import InputError
+
 FFT_FROM_KERNEL = 17
 """``correlate(method="auto")`` uses the FFT from this kernel size up. Measured here (2 shared
 cores, batch 8, 160 x 80, n = 36): grouped conv2d fwd+bwd is 2-4x faster at k = 9, the two are
@@ -34,7 +36,7 @@ FFT_ROTATION_CHUNK = 12
 def check_n_rotations(n: int) -> int:
     """n must be a positive multiple of 4, so that 90 degrees is a whole number of bins."""
     if not isinstance(n, int) or n < 4 or n % 4:
-        raise ValueError(f"n_rotations must be a positive multiple of 4 (got {n!r}) so that 90 degrees "
+        raise InputError(f"n_rotations must be a positive multiple of 4 (got {n!r}) so that 90 degrees "
                          "is an exact roll of the angle axis; use e.g. 8, 36 or the paper's 72")
     return n
 
@@ -42,7 +44,7 @@ def check_n_rotations(n: int) -> int:
 def check_kernel_size(k: int) -> int:
     """Kernel sizes must be odd so the rotation pivot is the centre pixel."""
     if not isinstance(k, int) or k < 1 or k % 2 == 0:
-        raise ValueError(f"kernel size must be an odd positive integer (got {k!r}) so that the rotation "
+        raise InputError(f"kernel size must be an odd positive integer (got {k!r}) so that the rotation "
                          "pivot is a pixel centre; use e.g. 15 instead of 16")
     return k
 
@@ -115,10 +117,10 @@ def rotation_stack(kernel: torch.Tensor, n: int, mode: str = "bicubic", mask: bo
     the disk) and after it (so resampling leaks nothing outside it).
     """
     if kernel.dim() != 4:
-        raise ValueError(f"kernel must be (B, C, k, k), got shape {tuple(kernel.shape)}")
+        raise InputError(f"kernel must be (B, C, k, k), got shape {tuple(kernel.shape)}")
     k = check_kernel_size(kernel.shape[-1])
     if kernel.shape[-2] != k:
-        raise ValueError(f"kernel must be square, got {tuple(kernel.shape[-2:])}")
+        raise InputError(f"kernel must be square, got {tuple(kernel.shape[-2:])}")
     q = check_n_rotations(n) // 4
     disk = soft_disk_mask(k, device=kernel.device, dtype=kernel.dtype) if mask else None
     base = kernel * disk if mask else kernel
@@ -145,7 +147,7 @@ def correlate(features: torch.Tensor, kernels: torch.Tensor, method: str = "auto
     """
     B, C, H, W = features.shape
     if kernels.dim() != 5 or kernels.shape[0] != B or kernels.shape[2] != C:
-        raise ValueError(f"kernels must be (B={B}, n, C={C}, k, k) to match features {tuple(features.shape)}, "
+        raise InputError(f"kernels must be (B={B}, n, C={C}, k, k) to match features {tuple(features.shape)}, "
                          f"got {tuple(kernels.shape)}")
     k = check_kernel_size(kernels.shape[-1])
     if method == "auto":
@@ -154,7 +156,7 @@ def correlate(features: torch.Tensor, kernels: torch.Tensor, method: str = "auto
         return _correlate_conv2d(features, kernels)
     if method == "fft":
         return _correlate_fft(features, kernels)
-    raise ValueError(f"method must be 'auto', 'conv2d' or 'fft', got {method!r}")
+    raise InputError(f"method must be 'auto', 'conv2d' or 'fft', got {method!r}")
 
 
 def _correlate_conv2d(features: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:

@@ -17,6 +17,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..errors import InputError
+
 
 def conv_block(c_in: int, c_out: int, convs: int = 2) -> nn.Sequential:
     """``convs`` 3x3 convolutions with ReLU. No batch norm: training batches are small (B = 1 works)."""
@@ -46,9 +48,9 @@ class UNet(nn.Module):
                  text_dim: int = 0, text_channels: int = 16, out_stride: int = 2, finest_convs: int = 1):
         super().__init__()
         if out_stride not in (1, 2):
-            raise ValueError(f"out_stride must be 1 or 2, got {out_stride}")
+            raise InputError(f"out_stride must be 1 or 2, got {out_stride}")
         if finest_convs not in (1, 2):
-            raise ValueError(f"finest_convs must be 1 (fast default) or 2 (a plain UNet block), got {finest_convs}")
+            raise InputError(f"finest_convs must be 1 (fast default) or 2 (a plain UNet block), got {finest_convs}")
         self.text_dim, self.out_stride = text_dim, out_stride
         self.downsampling = out_stride * 2 ** (len(widths) - 1)
         self.stem = nn.Sequential(nn.Conv2d(in_channels, widths[0], 3, stride=out_stride, padding=1),
@@ -72,7 +74,7 @@ class UNet(nn.Module):
         | return | (B, C, H/s, W/s)    | features, s = out_stride                   |
         """
         if (text is None) != (self.text_proj is None):
-            raise ValueError("this UNet was built with text_dim="
+            raise InputError("this UNet was built with text_dim="
                              f"{self.text_dim}; pass text exactly when text_dim > 0")
         h = self.stem(x.contiguous(memory_format=torch.channels_last))  # (B, w0, H/s, W/s)
         skips = []

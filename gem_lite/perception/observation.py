@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import InputError
 from .cameras import CameraConfig, backproject
 from .fusion import fuse_heights_and_colours, gather, top_down_index
 from .geometry import DEFAULT_GRID, Grid
@@ -32,7 +33,7 @@ class CameraView:
     def points(self) -> np.ndarray:
         """(H, W, 3) float32 world points of every pixel."""
         if self.depth is None or not np.all(np.isfinite(self.depth)):
-            raise ValueError(f"view {self.camera.name!r} has missing or non-finite depth; "
+            raise InputError(f"view {self.camera.name!r} has missing or non-finite depth; "
                              "render it with depth (the relevancy fusion needs world points)")
         return backproject(self.depth, self.camera)
 

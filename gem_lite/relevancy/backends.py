@@ -32,6 +32,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from ..errors import InputError, StateError
 from ..config import ASSETS_DIR, resolve_device
 from . import tiny_clip
 
@@ -40,7 +41,7 @@ OPENAI_STD = (0.26862954, 0.26130258, 0.27577711)
 TINY_SIM_CHECKPOINT = ASSETS_DIR / "tiny_sim_clip.pt"
 
 
-class BackendUnavailableError(RuntimeError):
+class BackendUnavailableError(StateError):
     """Real CLIP weights were requested but cannot be loaded (offline and not cached, bad file)."""
 
 
@@ -130,9 +131,9 @@ class ClipBackend:
                 else torch.zeros(0, 3, self.image_size, self.image_size)
         x = torch.as_tensor(np.asarray(images) if not isinstance(images, torch.Tensor) else images)
         if x.ndim != 4 or x.shape[-1] != 3:
-            raise ValueError(f"encode_images expects (N, h, w, 3) uint8 RGB, got shape {tuple(x.shape)}")
+            raise InputError(f"encode_images expects (N, h, w, 3) uint8 RGB, got shape {tuple(x.shape)}")
         if x.dtype != torch.uint8:
-            raise ValueError(f"encode_images expects uint8 RGB in 0..255, got dtype {x.dtype}")
+            raise InputError(f"encode_images expects uint8 RGB in 0..255, got dtype {x.dtype}")
         x = x.to(self.device).permute(0, 3, 1, 2).float() / 255.0          # (N, 3, h, w)
         if x.shape[-2:] != (self.image_size, self.image_size):
             x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear",
@@ -152,10 +153,22 @@ class ClipBackend:
         return F.normalize(torch.cat(out), dim=-1)
 
     def unknown_words(self, text: str) -> list[str]:
-        """Words of ``text`` never seen in training (in order, no repeats); [] for real CLIP."""
+        """Words of ``text`` never seen in training (in order, no repeats), symbols such as emoji
+        included (the word splitter would drop them silently); [] for real CLIP."""
         if self.known_words is None:
             return []
-        return list(dict.fromkeys(w for w in tiny_clip.words(text) if w not in self.known_words))
+        words = [w for w in tiny_clip.words(text) if w not in self.known_words]
+        return list(dict.fromkeys(words + tiny_clip.symbols(text)))
+
+    def token_count(self, text: str) -> int | None:
+        """Tokens ``text`` takes in the text tower (BPE tokens + start and end), None if unknown."""
+        encode = getattr(self.tokenizer, "encode", None)
+        return None if encode is None else len(encode(text)) + 2
+
+    @property
+    def context_length(self) -> int | None:
+        """Tokens the text tower reads; longer text is cut (tiny-sim: 16, real CLIP: 77)."""
+        return getattr(self.tokenizer, "context_length", None)
 
 
 _CACHE: dict[tuple, ClipBackend] = {}
@@ -172,7 +185,7 @@ def load_backend(name: str = "tiny-sim", device: str | None = None, *, checkpoin
     tiny_clip.CheckpointMismatchError when a checkpoint does not match its config.
     """
     if name not in BACKENDS:
-        raise ValueError(f"unknown CLIP backend {name!r}; valid names: {', '.join(BACKENDS)}")
+        raise InputError(f"unknown CLIP backend {name!r}; valid names: {', '.join(BACKENDS)}")
     device = resolve_device(device)
     key = (name, device, str(checkpoint) if checkpoint else None, bool(pretrained))
     if key not in _CACHE:
@@ -202,6 +215,25 @@ def offline() -> bool:
     return os.environ.get("HF_HUB_OFFLINE", "0").strip().lower() in ("1", "true", "yes", "on")
 
 
+HUB_PROBE_TIMEOUT = 3.0
+"""Seconds the one connection attempt to the hub may take before the hub counts as unreachable."""
+
+
+def hub_unreachable(timeout: float = HUB_PROBE_TIMEOUT) -> str | None:
+    """None if a TCP connection to the Hugging Face hub (HF_ENDPOINT, default huggingface.co:443)
+    opens within ``timeout`` seconds, else why not (one attempt, no retries)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    url = urlsplit(os.environ.get("HF_ENDPOINT") or "https://huggingface.co")
+    host, port = url.hostname or "huggingface.co", url.port or (80 if url.scheme == "http" else 443)
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as e:
+        return f"the hub {host}:{port} cannot be reached ({type(e).__name__}: {e})"
+    return None
+
+
 def hf_cache_dir() -> Path:
     """The Hugging Face hub cache, from HF_HUB_CACHE or HF_HOME read now (not at import time)."""
     if os.environ.get("HF_HUB_CACHE"):
@@ -217,7 +249,7 @@ def cached_weights(model_name: str, tag: str) -> Path | None:
 
     cfg = open_clip.get_pretrained_cfg(model_name, tag)
     if not cfg:
-        raise ValueError(f"open_clip has no pretrained tag {tag!r} for {model_name!r}; tags: "
+        raise InputError(f"open_clip has no pretrained tag {tag!r} for {model_name!r}; tags: "
                          f"{open_clip.list_pretrained_tags_by_model(model_name)}")
     repo, filename = os.path.split(cfg.get("hf_hub", ""))
     if not repo:
@@ -236,7 +268,8 @@ def _unavailable(spec: BackendSpec, cause: str) -> BackendUnavailableError:
         "Fixes: (1) run once with network access and HF_HUB_OFFLINE unset so open_clip downloads "
         "the weights into the Hugging Face cache (or copy a cache from another machine and point "
         "HF_HOME at it); (2) pass checkpoint=<local open_clip weights file>; or (3) use the bundled "
-        "offline model: load_backend('tiny-sim'). gem_lite never falls back silently.")
+        "offline model: --backend tiny-sim on the command line (load_backend('tiny-sim') in Python). "
+        "gem_lite never falls back silently.")
 
 
 def _load_open_clip(spec: BackendSpec, device: str, checkpoint, pretrained: bool) -> ClipBackend:
@@ -255,6 +288,11 @@ def _load_open_clip(spec: BackendSpec, device: str, checkpoint, pretrained: bool
         if weights is None and offline():
             raise _unavailable(spec, f"HF_HUB_OFFLINE=1 and the weights are not in the Hugging Face cache "
                                      f"({hf_cache_dir()})")
+        if weights is None:
+            unreachable = hub_unreachable()
+            if unreachable:  # fail in seconds, not after the download library's retries (47 s measured)
+                raise _unavailable(spec, f"the weights are not in the Hugging Face cache ({hf_cache_dir()}) and "
+                                         f"{unreachable}")
         start = time.perf_counter()
         try:
             model = open_clip.create_model(spec.model_name, pretrained=str(weights) if weights else spec.tag,

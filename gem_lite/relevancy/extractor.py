@@ -21,6 +21,7 @@ import numpy as np
 
 from gem_lite.perception.observation import Observation
 
+from ..errors import InputError
 from .language import parse_instruction
 from .multiview import MERGE_MODES, check_depth, fill_holes, fuse_views, used_view_pixels
 from .patches import UNPATCHIFY_MODES
@@ -69,11 +70,11 @@ class RelevancyConfig:
 
     def __post_init__(self):
         if self.unpatchify not in UNPATCHIFY_MODES:
-            raise ValueError(f"unpatchify must be one of {UNPATCHIFY_MODES}, got {self.unpatchify!r}")
+            raise InputError(f"unpatchify must be one of {UNPATCHIFY_MODES}, got {self.unpatchify!r}")
         if self.view_merge not in MERGE_MODES:
-            raise ValueError(f"view_merge must be one of {MERGE_MODES}, got {self.view_merge!r}")
+            raise InputError(f"view_merge must be one of {MERGE_MODES}, got {self.view_merge!r}")
         if not 0.0 <= self.text_visual_ratio <= 1.0:
-            raise ValueError(f"text_visual_ratio must be in [0, 1], got {self.text_visual_ratio}")
+            raise InputError(f"text_visual_ratio must be in [0, 1], got {self.text_visual_ratio}")
 
 
 @dataclass
@@ -139,7 +140,7 @@ def select_views(obs: Observation, names: tuple[str, ...] | None) -> Observation
     have = [v.camera.name for v in obs.views]
     missing = [n for n in names if n not in have]
     if missing:
-        raise ValueError(f"views {missing} not in the observation; it has {have}")
+        raise InputError(f"views {missing} not in the observation; it has {have}")
     keep = [have.index(n) for n in names]
     indices = None if obs.view_indices is None else tuple(obs.view_indices[i] for i in keep)
     return Observation(tuple(obs.views[i] for i in keep), obs.top_down, indices)
@@ -152,7 +153,7 @@ class RelevancyExtractor:
         self.backend = backend
         self.config = config or RelevancyConfig()
         if database is not None and database.backend != backend.name:
-            raise ValueError(f"crop database built with {database.backend!r}, extractor uses {backend.name!r}")
+            raise InputError(f"crop database built with {database.backend!r}, extractor uses {backend.name!r}")
         self.database = database
         self._patches: OrderedDict[int, tuple[Observation, ObservationPatches]] = OrderedDict()
         self._text: dict[str, np.ndarray] = {}

@@ -21,6 +21,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from ..errors import InputError
+
 
 @dataclass(frozen=True)
 class Goals:
@@ -99,13 +101,13 @@ def parse_instruction(instruction: str, task: str | None = None, fallback: str =
     (normalised) sentence as both phrases.
     """
     if not isinstance(instruction, str) or not instruction.strip():
-        raise ValueError("empty instruction: give a sentence such as 'put the red blocks in a blue bowl'")
+        raise InputError("empty instruction: give a sentence such as 'put the red blocks in a blue bowl'")
     if fallback not in ("error", "sentence"):
-        raise ValueError(f"fallback must be 'error' or 'sentence', got {fallback!r}")
+        raise InputError(f"fallback must be 'error' or 'sentence', got {fallback!r}")
     text = normalise_instruction(instruction)
     candidates = [(t, rx) for t, rx in _COMPILED if task is None or task == t.task or task.startswith(t.task + "-")]
     if task is not None and not candidates:
-        raise ValueError(f"no instruction template for task {task!r}; known: {[t.task for t in TEMPLATES]}")
+        raise InputError(f"no instruction template for task {task!r}; known: {[t.task for t in TEMPLATES]}")
     for template, rx in candidates:
         match = rx.match(text)
         if match:
@@ -116,4 +118,4 @@ def parse_instruction(instruction: str, task: str | None = None, fallback: str =
     if fallback == "sentence":
         return Goals(text, text, "free-form", text)
     forms = expected_forms() if task is None else f"  {task}: {candidates[0][0].form!r}"
-    raise ValueError(f"cannot parse instruction {instruction!r}; expected one of these forms:\n{forms}")
+    raise InputError(f"cannot parse instruction {instruction!r}; expected one of these forms:\n{forms}")

@@ -30,19 +30,21 @@ from gem_lite.perception.fusion import gather, top_down_index
 from gem_lite.perception.geometry import Grid
 from gem_lite.perception.observation import CameraView, Observation
 
+from ..errors import InputError
+
 MERGE_MODES = ("mean", "highest")
 
 
 def check_depth(view: CameraView) -> None:
     """Raise a clear ValueError when a view cannot be lifted to world points."""
     if view.depth is None:
-        raise ValueError(f"view {view.camera.name!r} has no depth image; multi-view relevancy needs "
+        raise InputError(f"view {view.camera.name!r} has no depth image; multi-view relevancy needs "
                          "metric depth per view (render with depth, or use multi_view=False)")
     if view.depth.shape != view.rgb.shape[:2]:
-        raise ValueError(f"view {view.camera.name!r}: depth {view.depth.shape} does not match "
+        raise InputError(f"view {view.camera.name!r}: depth {view.depth.shape} does not match "
                          f"rgb {view.rgb.shape[:2]}")
     if not np.all(np.isfinite(view.depth)):
-        raise ValueError(f"view {view.camera.name!r} has non-finite depth values")
+        raise InputError(f"view {view.camera.name!r} has non-finite depth values")
 
 
 def lift_views(views: Sequence[CameraView], pixel_values: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -52,12 +54,12 @@ def lift_views(views: Sequence[CameraView], pixel_values: Sequence[np.ndarray]) 
     Returns (points (N, 3) float32 world metres, values (N,) float32), N = sum of H_v * W_v.
     """
     if len(views) != len(pixel_values):
-        raise ValueError(f"{len(views)} views but {len(pixel_values)} value maps")
+        raise InputError(f"{len(views)} views but {len(pixel_values)} value maps")
     pts, vals = [], []
     for view, value in zip(views, pixel_values):
         check_depth(view)
         if value.shape != view.depth.shape:
-            raise ValueError(f"view {view.camera.name!r}: value map {value.shape} != image {view.depth.shape}")
+            raise InputError(f"view {view.camera.name!r}: value map {value.shape} != image {view.depth.shape}")
         pts.append(view.points().reshape(-1, 3))
         vals.append(np.asarray(value, dtype=np.float32).reshape(-1))
     return np.concatenate(pts), np.concatenate(vals)
@@ -96,14 +98,14 @@ def fuse_views(obs: Observation, pixel_values: Sequence[np.ndarray], merge: str 
     pixel_values: one (H_v, W_v) map per ``obs.views`` entry, in view order. Returns (Hg, Wg) float32.
     """
     if merge not in MERGE_MODES:
-        raise ValueError(f"unknown merge {merge!r}; choose one of {MERGE_MODES}")
+        raise InputError(f"unknown merge {merge!r}; choose one of {MERGE_MODES}")
     grid = obs.top_down.grid
     if merge == "highest":
         return project_top_down(*lift_views(obs.views, pixel_values), grid, fill)
     for view, value in zip(obs.views, pixel_values):
         check_depth(view)
         if value.shape != view.depth.shape:
-            raise ValueError(f"view {view.camera.name!r}: value map {value.shape} != image {view.depth.shape}")
+            raise InputError(f"view {view.camera.name!r}: value map {value.shape} != image {view.depth.shape}")
     total = np.zeros(grid.shape, np.float64)
     count = np.zeros(grid.shape, np.int64)
     for index, value in zip(_view_indices(obs), pixel_values):

@@ -22,13 +22,15 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..errors import InputError
+
 UNPATCHIFY_MODES = ("mean", "bilinear")
 
 
 def _starts(length: int, p: int, s: int) -> np.ndarray:
     """Crop start offsets along one axis; the last crop is flush with the border."""
     if length < p:
-        raise ValueError(f"image side {length} px is smaller than the patch size p = {p}")
+        raise InputError(f"image side {length} px is smaller than the patch size p = {p}")
     starts = list(range(0, length - p + 1, s))
     if starts[-1] + p < length:
         starts.append(length - p)
@@ -52,7 +54,7 @@ class PatchGrid:
     @staticmethod
     def make(image_shape: tuple[int, int], patch_size: int, stride: int) -> "PatchGrid":
         if patch_size < 1 or stride < 1:
-            raise ValueError(f"patch size and stride must be >= 1, got p={patch_size}, s={stride}")
+            raise InputError(f"patch size and stride must be >= 1, got p={patch_size}, s={stride}")
         h, w = int(image_shape[0]), int(image_shape[1])
         return PatchGrid((h, w), int(patch_size), int(stride), _starts(h, patch_size, stride),
                          _starts(w, patch_size, stride))
@@ -75,7 +77,7 @@ def patchify(image: np.ndarray, patch_size: int, stride: int) -> tuple[np.ndarra
     The crops are a copy (contiguous), same dtype as the image.
     """
     if image.ndim != 3:
-        raise ValueError(f"patchify expects an (H, W, C) image, got shape {image.shape}")
+        raise InputError(f"patchify expects an (H, W, C) image, got shape {image.shape}")
     grid = PatchGrid.make(image.shape[:2], patch_size, stride)
     p = grid.patch_size
     windows = np.lib.stride_tricks.sliding_window_view(image, (p, p), axis=(0, 1))  # (H', W', C, p, p)
@@ -93,7 +95,7 @@ def needed_patches(grid: PatchGrid, used: np.ndarray) -> np.ndarray:
     """
     h, w = grid.image_shape
     if used.shape != (h, w):
-        raise ValueError(f"used mask {used.shape} does not match the image {grid.image_shape}")
+        raise InputError(f"used mask {used.shape} does not match the image {grid.image_shape}")
     integral = np.zeros((h + 1, w + 1), np.int64)
     integral[1:, 1:] = np.cumsum(np.cumsum(used, 0), 1)
     p, s = grid.patch_size, grid.stride
@@ -122,7 +124,7 @@ def unpatchify_operators(grid: PatchGrid, mode: str = "mean") -> tuple[np.ndarra
     Cached per (image shape, p, s, mode): every observation of a run shares the same grids.
     """
     if mode not in UNPATCHIFY_MODES:
-        raise ValueError(f"unknown unpatchify mode {mode!r}; choose one of {UNPATCHIFY_MODES}")
+        raise InputError(f"unknown unpatchify mode {mode!r}; choose one of {UNPATCHIFY_MODES}")
     return _operators(grid.image_shape, grid.patch_size, grid.stride, mode)
 
 

@@ -22,6 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from .patches import PatchGrid, needed_patches, patchify, unpatchify
 
 NORMALIZE_EPS = 1e-6
@@ -69,7 +70,7 @@ def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride:
     crops, grids, encoded = [], [], []
     for i, image in enumerate(images):
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
-            raise ValueError(f"expected an (H, W, 3) uint8 image, got {image.shape} {image.dtype}")
+            raise InputError(f"expected an (H, W, 3) uint8 image, got {image.shape} {image.dtype}")
         c, grid = patchify(image, patch_size, stride)  # (m * n, p, p, 3)
         crops.append(c)
         grids.append(grid)
@@ -88,11 +89,16 @@ def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride:
 
 
 def warn_unknown_words(backend, phrase: str) -> list[str]:
-    """``warnings.warn`` when the backend never saw some word of ``phrase``; returns those words."""
+    """``warnings.warn`` when the backend never saw some word of ``phrase`` (returns those words),
+    and when the phrase is longer than the text tower's context (its end would be cut silently)."""
     unknown = backend.unknown_words(phrase)
     if unknown:
         warnings.warn(f"backend {backend.name!r} does not know the word(s) {unknown} in {phrase!r}; "
                       "the relevancy map is returned but is not meaningful for them", stacklevel=3)
+    tokens, context = backend.token_count(phrase), backend.context_length
+    if tokens is not None and context is not None and tokens > context:
+        warnings.warn(f"{phrase!r} takes {tokens} tokens but backend {backend.name!r} reads only {context}: "
+                      "its end is cut off; shorten the phrase", stacklevel=3)
     return unknown
 
 
@@ -101,7 +107,7 @@ def encode_phrases(backend, phrases: Sequence[str], warn_unknown: bool = True) -
     phrases = list(phrases)
     for phrase in phrases:
         if not isinstance(phrase, str) or not phrase.strip():
-            raise ValueError("empty phrase: give the object to find, e.g. 'red block'")
+            raise InputError("empty phrase: give the object to find, e.g. 'red block'")
         if warn_unknown:
             warn_unknown_words(backend, phrase)
     return _to_numpy(backend.encode_text(phrases))

@@ -35,7 +35,8 @@ from pathlib import Path
 
 import torch
 
-from ..io import atomic_torch_save
+from ..errors import DataError, StateError
+from ..io import atomic_torch_save, load_torch
 
 MODEL_NAME = "tiny-sim"
 CONFIG_DIR = Path(__file__).resolve().parent / "model_configs"
@@ -44,15 +45,22 @@ TOKEN_TABLE_STD = 0.02
 """open_clip's init of the token table (normal, std 0.02); kept so rebuilt rows look the same."""
 
 _WORD = re.compile(r"[a-z]+")
+_SYMBOL = re.compile(r"[^a-z0-9\s.,;:!?'\"()\-]+")
 
 
-class CheckpointMismatchError(ValueError):
+class CheckpointMismatchError(DataError):
     """A checkpoint's architecture differs from the config it is loaded into."""
 
 
 def words(text: str) -> list[str]:
     """Lower-case alphabetic words of ``text`` in order ("Put the RED block!" -> put, the, red, block)."""
     return _WORD.findall(text.lower())
+
+
+def symbols(text: str) -> list[str]:
+    """Runs of characters that are neither letters, digits, spaces nor punctuation (emoji, other
+    scripts): ``words`` skips them, so they are reported as unknown on their own."""
+    return _SYMBOL.findall(text.lower())
 
 
 def register() -> None:
@@ -104,7 +112,7 @@ def tokenizer():
     tok = open_clip.get_tokenizer(MODEL_NAME)
     expected = model_config()["text_cfg"]["context_length"]
     if tok.context_length != expected:  # guards against open_clip's silent fallback to 77
-        raise RuntimeError(f"open_clip tokenizer for {MODEL_NAME!r} has context {tok.context_length}, "
+        raise StateError(f"open_clip tokenizer for {MODEL_NAME!r} has context {tok.context_length}, "
                            f"expected {expected}; is {CONFIG_DIR} registered?")
     return tok
 
@@ -154,11 +162,8 @@ def load(path: str | Path, device: str = "cpu") -> tuple[torch.nn.Module, frozen
     CheckpointMismatchError naming both sides if its config or tensor shapes differ from
     ``model_configs/tiny-sim.json``.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"tiny-sim checkpoint {path} not found; regenerate it with "
-                                f"`gem-lite clip-pretrain --out {path}` (about 30 CPU-minutes)")
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ckpt = load_torch(path, "tiny-sim checkpoint", f"regenerate it with `gem-lite clip-pretrain --out {path}` "
+                                                   "(about 30 CPU-minutes)")
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointMismatchError(f"{path} is not a {CHECKPOINT_FORMAT} checkpoint "
                                       f"(format={ckpt.get('format') if isinstance(ckpt, dict) else type(ckpt)})")

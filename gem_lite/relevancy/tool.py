@@ -70,20 +70,32 @@ def oracle_database(env, backend, task: str, n_demos: int, crop_size: int = 32,
     return db
 
 
+def scene_targets(info: dict, pick: str, place: str) -> dict:
+    """Ground-truth bodies per role, for the phrases asked about: the env's ``pick_bodies`` /
+    ``place_bodies`` name the objects of the scene's own instruction, so a role whose phrase differs
+    from that instruction's has no known target (None) and is not scored."""
+    own = parse_instruction(info["instruction"])
+    return {"pick": info["pick_bodies"] if pick == own.pick else None,
+            "place": info["place_bodies"] if place == own.place else None}
+
+
 def score_maps(maps: RelevancyMaps, obs, info: dict) -> dict:
-    """Per map (textual / visual / fused, pick / place): its argmax pixel and whether it is on target."""
+    """Per map (textual / visual / fused, pick / place): its argmax pixel and whether it is on target
+    (``on_target`` None where the phrase is not the scene's own, see ``scene_targets``)."""
     seg = obs.top_down.segmentation
+    targets = scene_targets(info, maps.pick.phrase, maps.place.phrase)
     out = {}
-    for role, pm, bodies in (("pick", maps.pick, info["pick_bodies"]), ("place", maps.place, info["place_bodies"])):
-        entry = {"phrase": pm.phrase, "target_bodies": [int(b) for b in bodies],
+    for role, pm in (("pick", maps.pick), ("place", maps.place)):
+        bodies = targets[role]
+        entry = {"phrase": pm.phrase, "target_bodies": None if bodies is None else [int(b) for b in bodies],
                  "retrieved": None if pm.retrieval is None else asdict(pm.retrieval)}
         for kind in ("textual", "visual", "fused"):
             m = getattr(pm, kind)
             if m is None:
                 entry[kind] = None
                 continue
-            pixel, hit = argmax_on_target(m, seg, bodies)
-            entry[kind] = {"argmax": list(pixel), "on_target": hit}
+            pixel, hit = argmax_on_target(m, seg, bodies or [])
+            entry[kind] = {"argmax": list(pixel), "on_target": hit if bodies is not None else None}
         out[role] = entry
     return out
 
@@ -103,8 +115,9 @@ def draw(obs, maps: RelevancyMaps, info: dict, title: str = ""):
         ax.set_title(view.camera.name)
     axes[0, 3].imshow(obs.top_down.colormap)
     axes[0, 3].set_title("top-down colormap")
-    for row, (pm, bodies) in zip(axes[1:], ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"]))):
-        target = np.isin(seg, list(bodies))
+    targets = scene_targets(info, maps.pick.phrase, maps.place.phrase)
+    for row, pm, bodies in zip(axes[1:], (maps.pick, maps.place), (targets["pick"], targets["place"])):
+        target = np.isin(seg, list(bodies or []))
         panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
         row[0].imshow(obs.top_down.colormap)
         row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
@@ -117,6 +130,10 @@ def draw(obs, maps: RelevancyMaps, info: dict, title: str = ""):
             ax.imshow(m, vmin=0, vmax=1, cmap="viridis")
             ax.contour(target, levels=[0.5], colors="white", linewidths=1)
             (u, v), hit = argmax_on_target(m, seg, bodies)
+            if bodies is None:  # another phrase than the scene's: no ground truth to score against
+                ax.plot(v, u, "x", color="white", ms=12, mew=3)
+                ax.set_title(f"{name}: not scored")
+                continue
             ax.plot(v, u, "x", color="lime" if hit else "red", ms=12, mew=3)
             ax.set_title(f"{name}: {'on' if hit else 'off'} target")
     for ax in axes.flat:
@@ -166,12 +183,18 @@ def _cli(args) -> int:
                            config=RelevancyConfig(multi_view=not args.single_view, unpatchify=args.unpatchify))
     for role in ("pick", "place"):
         r = report[role]
-        cells = [f"{k} {r[k]['argmax']} {'ON' if r[k]['on_target'] else 'off'}" for k in ("textual", "visual", "fused")
+        cells = [f"{k} {r[k]['argmax']} {_verdict(r[k]['on_target'])}" for k in ("textual", "visual", "fused")
                  if r[k] is not None]
         print(f"{role:5s} {r['phrase']!r}: " + "; ".join(cells))
+        if r["target_bodies"] is None:
+            print(f"      not scored: {r['phrase']!r} is not the scene's own {role} phrase, so its target is unknown")
     if not args.json:
         print(json.dumps({k: report[k] for k in ("pick", "place")}, indent=1))
     return 0
+
+
+def _verdict(on_target: bool | None) -> str:
+    return "not scored" if on_target is None else "ON" if on_target else "off"
 
 
 def add_cli(subparsers) -> None:
@@ -179,12 +202,14 @@ def add_cli(subparsers) -> None:
     p = subparsers.add_parser("relevancy", help="draw and score the relevancy maps of one scene",
                               description=__doc__.split("\n")[0])
     p.add_argument("--task", required=True, help="task name, e.g. put-block-in-bowl-seen-colors")
-    p.add_argument("--seed", type=int, required=True, help="scene seed")
+    from gem_lite.cli import SEED, count
+
+    p.add_argument("--seed", type=SEED, required=True, help="scene seed")
     p.add_argument("--split", default="test", choices=("train", "val", "test"), help="seed split (default test)")
     p.add_argument("--instruction", default=None, help="override the task's instruction")
     p.add_argument("--backend", default="tiny-sim", help="CLIP backend name (default tiny-sim)")
     p.add_argument("--database", default=None, help="crop database stem (stem.npz + stem.json) for visual maps")
-    p.add_argument("--demos", type=int, default=0, help="build the crop database from N oracle demos instead")
+    p.add_argument("--demos", type=count(0, 1000), default=0, help="build the crop database from N oracle demos instead")
     p.add_argument("--single-view", action="store_true", help="textual map from the top-down image only (ablation)")
     p.add_argument("--unpatchify", default="bilinear", choices=("bilinear", "mean"), help="P^-1 (default bilinear)")
     p.add_argument("--png", default=None, help="write the figure here")

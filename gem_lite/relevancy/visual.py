@@ -34,6 +34,7 @@ import numpy as np
 
 from gem_lite.io import atomic_save_npz, atomic_write_json
 
+from ..errors import InputError
 from .textual import PatchEmbeddings, _to_numpy, patch_scores
 from .patches import unpatchify
 
@@ -64,7 +65,7 @@ def crop_at(colormap: np.ndarray, pixel: tuple[int, int], size: int) -> np.ndarr
     u, v = int(pixel[0]), int(pixel[1])
     h, w = colormap.shape[:2]
     if not (0 <= u < h and 0 <= v < w):
-        raise ValueError(f"pixel {(u, v)} lies outside the {h} x {w} image")
+        raise InputError(f"pixel {(u, v)} lies outside the {h} x {w} image")
     half = size // 2
     padded = np.pad(colormap, ((half, size), (half, size), (0, 0)), mode="edge")
     return padded[u:u + size, v:v + size].copy()
@@ -105,11 +106,11 @@ class CropDatabase:
     def add(self, backend, crops: np.ndarray, phrases: Sequence[str], sources: Sequence[dict] | None = None) -> None:
         """Embed and append events. crops: (N, c, c, 3) uint8 (``crop_at``); phrases: N names."""
         if backend.name != self.backend or backend.embed_dim != self.embed_dim:
-            raise ValueError(f"database is for backend {self.backend!r} (D={self.embed_dim}), "
+            raise InputError(f"database is for backend {self.backend!r} (D={self.embed_dim}), "
                              f"got {backend.name!r} (D={backend.embed_dim})")
         crops = np.asarray(crops, np.uint8)
         if crops.shape[1:] != (self.crop_size, self.crop_size, 3) or len(crops) != len(phrases):
-            raise ValueError(f"expected ({len(phrases)}, {self.crop_size}, {self.crop_size}, 3) crops, got {crops.shape}")
+            raise InputError(f"expected ({len(phrases)}, {self.crop_size}, {self.crop_size}, 3) crops, got {crops.shape}")
         if len(crops) == 0:
             return
         self.crops = np.concatenate([self.crops, crops])
@@ -143,9 +144,9 @@ class CropDatabase:
         with np.load(stem.with_suffix(".npz"), allow_pickle=False) as z:
             arrays = {k: z[k] for k in ("crops", "text_embeddings", "image_embeddings")}
         if len(meta["phrases"]) != len(arrays["crops"]):
-            raise ValueError(f"{stem}: {len(meta['phrases'])} phrases but {len(arrays['crops'])} crops")
+            raise InputError(f"{stem}: {len(meta['phrases'])} phrases but {len(arrays['crops'])} crops")
         if backend is not None and (backend.name != meta["backend"] or backend.embed_dim != meta["embed_dim"]):
-            raise ValueError(f"{stem} was built with backend {meta['backend']!r}; embeddings of "
+            raise InputError(f"{stem} was built with backend {meta['backend']!r}; embeddings of "
                              f"{backend.name!r} are not comparable. Rebuild the database.")
         return CropDatabase(meta["backend"], int(meta["embed_dim"]), int(meta["crop_size"]), phrases=meta["phrases"],
                             sources=meta["sources"], **arrays)
@@ -198,9 +199,9 @@ def visual_relevancy(patches: PatchEmbeddings, crop_embedding: np.ndarray, unpat
 def fuse_relevancy(textual: np.ndarray, visual: np.ndarray | None, text_visual_ratio: float = 0.8) -> np.ndarray:
     """Pixel-wise w * textual + (1 - w) * visual of two [0, 1] maps; the textual map when visual is None."""
     if not 0.0 <= text_visual_ratio <= 1.0:
-        raise ValueError(f"text_visual_ratio must be in [0, 1], got {text_visual_ratio}")
+        raise InputError(f"text_visual_ratio must be in [0, 1], got {text_visual_ratio}")
     if visual is None:
         return np.asarray(textual, np.float32)
     if visual.shape != textual.shape:
-        raise ValueError(f"textual {textual.shape} and visual {visual.shape} maps differ in shape")
+        raise InputError(f"textual {textual.shape} and visual {visual.shape} maps differ in shape")
     return (text_visual_ratio * textual + (1.0 - text_visual_ratio) * visual).astype(np.float32)

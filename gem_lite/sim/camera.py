@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pybullet as p
 
+from ..errors import InputError
 from ..perception.cameras import CameraConfig
 from ..perception.geometry import Grid
 from ..perception.observation import CameraView
@@ -30,7 +31,7 @@ def render(client: int, camera: CameraConfig, rng: np.random.Generator | None = 
     depth = (far * near / (far - (far - near) * zbuffer)).astype(np.float32)  # linearise the z-buffer
     if camera.noise:
         if rng is None:
-            raise ValueError(f"camera {camera.name!r} has noise on but no random generator was given")
+            raise InputError(f"camera {camera.name!r} has noise on but no random generator was given")
         rgb = np.clip(rgb + rng.normal(0, 3, rgb.shape).round(), 0, 255).astype(np.uint8)
         depth = (depth + rng.normal(0, 0.003, depth.shape)).astype(np.float32)
     seg = np.asarray(seg, dtype=np.int32).reshape(h, w)

@@ -4,6 +4,7 @@ Returned as tuples (immutable): the benchmark hands out its module-level lists a
 shuffle them in place, so the colours of later episodes depend on history. Ours cannot.
 """
 from __future__ import annotations
+from ..errors import InputError
 
 COLORS: dict[str, tuple[int, int, int]] = {  # RGB 0-255, in the benchmark's dict order
     "blue": (78, 121, 167),
@@ -44,11 +45,11 @@ def split_colors(variant: str, split: str) -> tuple[str, ...]:
     EVAL_COLORS for val and test) or 'full' (the union, in palette order).
     """
     if split not in SPLITS:
-        raise ValueError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
+        raise InputError(f"unknown split {split!r}; valid splits: {', '.join(SPLITS)}")
     if variant == "seen-colors":
         return TRAIN_COLORS
     if variant == "unseen-colors":
         return TRAIN_COLORS if split == "train" else EVAL_COLORS
     if variant == "full":
         return tuple(c for c in COLORS if c in TRAIN_COLORS or c in EVAL_COLORS)
-    raise ValueError(f"unknown colour variant {variant!r}; valid: seen-colors, unseen-colors, full")
+    raise InputError(f"unknown colour variant {variant!r}; valid: seen-colors, unseen-colors, full")

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import DataError, MissingError
 from .. import __version__
 from ..io import atomic_save_npz, atomic_write_json
 from ..perception.cameras import CameraConfig
@@ -101,18 +102,35 @@ def save_episode(folder: Path, seed: int, task: str, split: str, observations: l
     return atomic_write_json(folder / f"{name}.json", meta)
 
 
+class CorruptEpisodeError(DataError):
+    """An episode's files cannot be read (truncated, missing npz, unreadable JSON)."""
+
+
 def load_episode(json_path: str | Path) -> Episode:
-    """Load one episode; raises ValueError naming the file if it is corrupt or incomplete."""
+    """Load one episode. Raises CorruptEpisodeError naming the file when it cannot be read, and
+    DataError when it is of another format or its task and split are not its folder's."""
     json_path = Path(json_path)
     try:
         meta = json.loads(json_path.read_text())
         with np.load(json_path.with_suffix(".npz")) as npz:
             arrays = {k: npz[k] for k in npz.files}
         t = len(meta["actions"]) + 1
-        if meta.get("format") != FORMAT or arrays["colormap"].shape[0] != t:
-            raise ValueError(f"format {meta.get('format')} / {arrays['colormap'].shape[0]} observations for {t - 1} steps")
+        observations = arrays["colormap"].shape[0]
     except Exception as e:  # any failure to read means the file cannot be trusted
-        raise ValueError(f"episode {json_path} is corrupt or incomplete ({type(e).__name__}: {e})") from e
+        raise CorruptEpisodeError(f"episode {json_path} is corrupt or incomplete ({type(e).__name__}: {e}); "
+                                  "`gem-lite collect` with the same arguments collects it again") from e
+    if meta.get("format") != FORMAT:
+        raise DataError(f"episode {json_path} has dataset format {meta.get('format')} (written by gem_lite "
+                        f"{meta.get('gem_lite_version', '?')}) but this gem_lite reads format {FORMAT}; "
+                        "collect the data again with this version, or use the version that wrote it")
+    if observations != t:
+        raise CorruptEpisodeError(f"episode {json_path} holds {observations} observations for {t - 1} steps "
+                                  f"(expected {t}); `gem-lite collect` with the same arguments collects it again")
+    expected = json_path.parent.name
+    if f"{meta.get('task')}-{meta.get('split')}" != expected:
+        raise DataError(f"episode {json_path} is of task {meta.get('task')!r}, split {meta.get('split')!r}, but lies "
+                        f"in the folder of {expected!r}; move it to DATA/{meta.get('task')}-{meta.get('split')}/ "
+                        "or delete its .json and .npz")
     return Episode(json_path, meta, arrays)
 
 
@@ -124,24 +142,25 @@ def list_episodes(folder: str | Path) -> list[Path]:
 def load_episodes(folder: str | Path, n: int | None = None) -> list[Episode]:
     """The first ``n`` valid episodes of ``folder`` (all if None), skipping corrupt ones with a warning.
 
-    Raises FileNotFoundError when the folder has no episodes and ValueError when fewer than ``n``
-    valid ones exist, each naming the folder and the command that collects more.
+    Raises MissingError when the folder has no episodes, DataError when fewer than ``n`` valid
+    ones exist (each naming the folder and the command that collects more) or when an episode
+    belongs to another folder or format.
     """
     folder = Path(folder)
     paths = list_episodes(folder)
     if not paths:
-        raise FileNotFoundError(f"no episodes in {folder}; collect some with "
+        raise MissingError(f"no episodes in {folder}; collect some with "
                                 f"`gem-lite collect --task TASK --split SPLIT --n N --data DIR`")
     episodes = []
     for path in paths:
         try:
             episodes.append(load_episode(path))
-        except ValueError as e:
+        except CorruptEpisodeError as e:  # a foreign or other-format episode is not skipped: it raises
             warnings.warn(f"skipping {e}", stacklevel=2)
         if n is not None and len(episodes) == n:
             break
     if n is not None and len(episodes) < n:
-        raise ValueError(f"asked for {n} episodes but {folder} holds only {len(episodes)} valid ones; "
+        raise DataError(f"asked for {n} episodes but {folder} holds only {len(episodes)} valid ones; "
                          f"collect more with `gem-lite collect ... --n {n}`")
     return episodes
 
@@ -150,10 +169,28 @@ def read_last_attempt(folder: Path) -> int | None:
     """The last seed tried by a collection into ``folder`` (None if it never ran)."""
     path = folder / "attempts.json"
     seeds = [int(p.stem) for p in list_episodes(folder)]
-    last = json.loads(path.read_text())["last_seed"] if path.exists() else None
+    last = None
+    if path.exists():
+        try:
+            last = int(json.loads(path.read_text())["last_seed"])
+        except Exception as e:  # unreadable: say which file and why, and what deleting it costs
+            raise DataError(f"{path} cannot be read ({type(e).__name__}: {e}); delete it and collection restarts "
+                            "after the last stored episode (only failed seeds are tried again)") from e
     candidates = seeds + ([last] if last is not None else [])
     return max(candidates) if candidates else None
 
 
 def write_last_attempt(folder: Path, seed: int) -> None:
     atomic_write_json(folder / "attempts.json", {"last_seed": int(seed)})
+
+
+def set_aside(json_path: Path) -> list[Path]:
+    """Rename an unreadable episode's files to ``*.corrupt`` (kept for inspection, no longer listed)
+    so that its seed can be collected again. Returns the new paths."""
+    moved = []
+    for path in (json_path, json_path.with_suffix(".npz")):
+        if path.exists():
+            target = path.with_name(path.name + ".corrupt")
+            path.replace(target)
+            moved.append(target)
+    return moved

@@ -19,6 +19,7 @@ from typing import Callable
 import numpy as np
 import pybullet as p
 
+from ..errors import InputError, StateError
 from ..perception.cameras import FAST_SIZE, realsense_rig
 from ..perception.geometry import DEFAULT_GRID, TASK_BOUNDS, Grid
 from ..perception.observation import Observation, TopDown
@@ -33,7 +34,7 @@ TASK_GRID = Grid(bounds=tuple(map(tuple, TASK_BOUNDS)))
 """The oracle's grid: task bounds (z up to 0.3 m), same 320 x 160 cells as the agent grid."""
 
 
-class SceneError(RuntimeError):
+class SceneError(StateError):
     """A scene could not be built (e.g. no free space for an object)."""
 
 
@@ -76,6 +77,10 @@ class Environment:
         """Disconnect the physics client (idempotent)."""
         self._finalizer()
 
+    def _require_open(self) -> None:
+        if not self._finalizer.alive:
+            raise StateError("this Environment is closed; create a new one (Environment()) to go on")
+
     def __enter__(self) -> "Environment":
         return self
 
@@ -86,8 +91,9 @@ class Environment:
     def reset(self, task: str | Task, seed: int, split: str = "train") -> tuple[Observation, dict]:
         """Rebuild the world and the task's scene for ``seed``; returns the first observation and info."""
         check_split(split)
-        if not self._finalizer.alive:
-            raise RuntimeError("this Environment is closed; create a new one")
+        self._require_open()
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"seed must be a whole number of at least 0, got {seed!r}")
         self.task = make_task(task) if isinstance(task, str) else task
         self.seed, self.split = int(seed), split
         self.rng = np.random.default_rng(self.seed)
@@ -111,10 +117,11 @@ class Environment:
         A bad or unreachable action fails that step (reward 0, reason in ``info['failure']``) and
         the episode goes on; an exhausted motion budget ends the episode, as in the benchmark.
         """
+        self._require_open()
         if self.task is None:
-            raise RuntimeError("call reset() before step()")
+            raise StateError("call reset() before step()")
         if self.done:
-            raise RuntimeError("the episode is over (done is True); call reset() for a new one")
+            raise StateError("the episode is over (done is True); call reset() for a new one")
         run, _, config = self._primitive()
         self.failure = self._check_action(action) or run(self, action, config)
         self.settled = self.settle()
@@ -126,7 +133,7 @@ class Environment:
         """(function, robot tool, config with the task's overrides) of the task's primitive."""
         name = self.task.primitive
         if name not in PRIMITIVES:
-            raise ValueError(f"task {self.task.full_name} declares unknown primitive {name!r}; "
+            raise InputError(f"task {self.task.full_name} declares unknown primitive {name!r}; "
                              f"valid: {', '.join(PRIMITIVES)}")
         run, tool = PRIMITIVES[name]
         config = {"pick_place": self.config.primitive, "push": self.config.push}[name]
@@ -230,6 +237,7 @@ class Environment:
     # ----- sensing ---------------------------------------------------------------------------
     def render(self) -> Observation:
         """The three agent views and their fused top-down maps."""
+        self._require_open()
         views = tuple(render(self.client, cam, self.noise_rng) for cam in self.cameras)
         return Observation.from_views(views, self.config.grid)
 

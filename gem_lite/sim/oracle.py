@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import StateError
 from ..perception.geometry import wrap_angle
 from .primitives import Action, Pose
 from .tasks.task import world_to_object
@@ -25,7 +26,7 @@ TIP_RADIUS = 0.004
 """m, the suction tip's radius: a pick on a part keeps the whole tip on it, not half over its edge."""
 
 
-class OracleFailure(RuntimeError):
+class OracleFailure(StateError):
     """The oracle cannot act (no goal left, or no goal object is visible)."""
 
 

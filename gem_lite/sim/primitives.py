@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import InputError, StateError
 from .robot import wrists_near
 
 FLOOR = -0.01
@@ -182,7 +183,7 @@ def push_path(start_xy, end_xy, config: PushConfig = PushConfig()) -> tuple[np.n
     end = np.array([*np.asarray(end_xy, float)[:2], config.height])
     length = np.linalg.norm(end - start)
     if not length > 1e-6:
-        raise ValueError(f"push start and end are the same point {np.round(start[:2], 4).tolist()}")
+        raise InputError(f"push start and end are the same point {np.round(start[:2], 4).tolist()}")
     direction = (end - start) / length
     yaw = float(np.arctan2(direction[1], direction[0]))
     return start - config.start_back * direction, end - config.end_back * direction, yaw
@@ -214,7 +215,7 @@ def push(env, action: Action, config: PushConfig = PushConfig()) -> str | None:
     move above the start, go down to it, slide to the end, lift. Returns None on a completed
     motion, else the failure reason (things may still have been pushed)."""
     if env.robot.tool_body is None:
-        raise RuntimeError("push needs the spatula: this robot was built with the suction tool")
+        raise StateError("push needs the spatula: this robot was built with the suction tool")
     try:
         start, end, yaw = push_path(action.pick.position, action.place.position, config)
     except ValueError as e:

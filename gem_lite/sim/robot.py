@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from ..errors import InputError
 from ..config import ASSETS_DIR
 
 HOME_JOINTS = np.pi * np.array([-1.0, -0.5, 0.5, -0.5, -0.5, 0.0])
@@ -89,7 +90,7 @@ class UR5Suction:
 
     def __init__(self, client: int, motion: MotionConfig = MotionConfig(), tool: str = "suction"):
         if tool not in TOOLS:
-            raise ValueError(f"unknown tool {tool!r}; valid tools: {', '.join(TOOLS)}")
+            raise InputError(f"unknown tool {tool!r}; valid tools: {', '.join(TOOLS)}")
         self.client = client
         self.motion = motion
         self.tool = tool
@@ -251,7 +252,7 @@ class UR5Suction:
         little inside it (contact is detected a step late), and contact and constraint would fight.
         """
         if grip not in ("rigid", "pivot"):
-            raise ValueError(f"unknown grip {grip!r}; valid: rigid, pivot")
+            raise InputError(f"unknown grip {grip!r}; valid: rigid, pivot")
         if self.held is not None:
             return True
         touching = [b for b in self.contact_bodies() if b in movable]

@@ -5,6 +5,7 @@ The score of a run is 100 x the mean total episode reward; partial credit counts
 """
 from __future__ import annotations
 
+import itertools
 import random
 import warnings
 from dataclasses import dataclass, field
@@ -14,8 +15,10 @@ from typing import Callable
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..errors import InputError, StateError, WriteError
 from ..perception.observation import Observation
-from .dataset import episode_dir, list_episodes, read_last_attempt, save_episode, write_last_attempt
+from .dataset import (CorruptEpisodeError, episode_dir, list_episodes, load_episode, read_last_attempt, save_episode,
+                      set_aside, write_last_attempt)
 from .env import EnvConfig, Environment, SceneError
 from .oracle import OracleFailure, oracle_action
 from .primitives import Action
@@ -112,6 +115,8 @@ def evaluate(policy: Policy | None, task: str, split: str, n_episodes: int, firs
              env: Environment | None = None, env_config: EnvConfig = EnvConfig(), progress: bool = True) -> EvalResult:
     """Roll ``policy`` out on ``n_episodes`` seeds of ``split`` (policy None = the oracle)."""
     make_task(task)  # fail fast on an unknown name
+    if n_episodes < 1:
+        raise InputError(f"asked for {n_episodes} episodes; a score needs at least 1 (--episodes 1)")
     seeds = split_seeds(split, n_episodes, first_seed)
     own_env = env is None
     env = Environment(env_config) if own_env else env
@@ -139,18 +144,27 @@ def collect(task: str, split: str, n: int, data_dir: str | Path, env_config: Env
     """
     make_task(task)
     check_split(split)
+    if n < 1:
+        raise InputError(f"asked for {n} demonstrations; ask for at least 1 (--n 1)")
     folder = episode_dir(data_dir, task, split)
-    folder.mkdir(parents=True, exist_ok=True)
-    existing = list_episodes(folder)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"{folder} is a file, not a folder; choose another --data folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # --data is a file, or the folder cannot be made
+        raise WriteError(f"cannot make the dataset folder {folder} ({e.strerror}); choose another --data folder") from e
+    existing, redo = checked_episodes(folder)
     last = read_last_attempt(folder)
-    seed = FIRST_SEED[split] if last is None else last + 2
+    first = FIRST_SEED[split] if last is None else last + 2
     max_attempts = 10 * n if max_attempts is None else max_attempts
+    seeds = itertools.chain(redo, itertools.count(first, 2))  # corrupt episodes' seeds first, then new ones
     bar = tqdm(total=n, initial=min(len(existing), n), desc=f"collect {task}-{split}", disable=not progress)
     with Environment(env_config) as env:
         attempts = 0
         while len(existing) < n and attempts < max_attempts:
+            seed = next(seeds)
             if split == "val" and seed >= 10000:
-                raise ValueError("val seeds reached 10000, where test seeds begin; collect fewer val episodes")
+                raise InputError("val seeds reached 10000, where test seeds begin; collect fewer val episodes")
             try:
                 record = run_episode(env, Oracle(env), task, seed, split, keep_observations=True)
             except SceneError as e:  # an unplaceable scene is a failed attempt, like a failed demo
@@ -160,10 +174,29 @@ def collect(task: str, split: str, n: int, data_dir: str | Path, env_config: Env
                 existing.append(save_episode(folder, seed, task, split, record.observations, record.actions,
                                              record.rewards, record.infos, store_views))
                 bar.update(1)
-            write_last_attempt(folder, seed)
-            seed, attempts = seed + 2, attempts + 1
+            if last is None or seed > last:
+                write_last_attempt(folder, seed)
+                last = seed
+            attempts += 1
     bar.close()
     if len(existing) < n:
-        raise RuntimeError(f"only {len(existing)} of {n} demonstrations succeeded in {max_attempts} attempts "
-                           f"in {folder}; the oracle fails too often on this task")
-    return existing[:n]
+        raise StateError(f"only {len(existing)} of {n} demonstrations succeeded in {max_attempts} attempts "
+                         f"in {folder}; the oracle fails too often on this task")
+    return sorted(existing)[:n]
+
+
+def checked_episodes(folder: Path) -> tuple[list[Path], list[int]]:
+    """(JSON paths of the readable episodes in ``folder``, seeds of the unreadable ones). Each
+    unreadable episode is set aside as ``*.corrupt`` with a warning, so that its seed is collected
+    again; an episode of another task, split or format raises (``load_episode``)."""
+    good, redo = [], []
+    for path in list_episodes(folder):
+        try:
+            load_episode(path)
+            good.append(path)
+        except CorruptEpisodeError as e:
+            set_aside(path)
+            redo.append(int(path.stem))
+            warnings.warn(f"{e}: set aside as {path.name}.corrupt, seed {int(path.stem)} is collected again",
+                          stacklevel=3)
+    return good, redo

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from ..errors import InputError
 from ..perception.geometry import yaw_to_quat
 
 SHAPE_NAMES = (
@@ -65,7 +66,7 @@ def split_shapes(split: str, full: bool = False) -> tuple[int, ...]:
     """Shape ids a scene may use: 0-13 when training, 14-19 for val and test (the benchmark's
     unseen shapes); ``full`` (the '-full' variants) uses all 20 in every split."""
     if split not in ("train", "val", "test"):
-        raise ValueError(f"unknown split {split!r}; valid splits: train, val, test")
+        raise InputError(f"unknown split {split!r}; valid splits: train, val, test")
     if full:
         return ALL_SHAPES
     return TRAIN_SHAPES if split == "train" else TEST_SHAPES
@@ -153,7 +154,7 @@ def convex_hull_2d(points) -> np.ndarray:
 
 def _check_shape_id(shape_id) -> int:
     if not isinstance(shape_id, (int, np.integer)) or not 0 <= shape_id < len(SHAPE_NAMES):
-        raise ValueError(f"shape id must be an int in 0..{len(SHAPE_NAMES) - 1}, got {shape_id!r}")
+        raise InputError(f"shape id must be an int in 0..{len(SHAPE_NAMES) - 1}, got {shape_id!r}")
     return int(shape_id)
 
 
@@ -165,7 +166,7 @@ def outline(shape_id: int) -> tuple[np.ndarray, ...]:
     for piece in _OUTLINES[_check_shape_id(shape_id)]():
         hull = convex_hull_2d(piece)
         if len(hull) != len(piece):  # a typo in the table would silently fill a notch otherwise
-            raise ValueError(f"shape {shape_id}: piece {np.round(piece, 3).tolist()} is not strictly convex")
+            raise InputError(f"shape {shape_id}: piece {np.round(piece, 3).tolist()} is not strictly convex")
         hull = hull * SHAPE_HALF
         hull.flags.writeable = False
         pieces.append(hull)

@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..errors import InputError
+from ..io import load_torch
 from ..models import Ablation, maps_to_action
 from ..relevancy.backends import load_backend
 from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
@@ -63,7 +65,7 @@ class Agent:
         """Raise if ``task`` is not (a variant of) a task this agent was trained on."""
         trained = {task_family(t) for t in self.tasks}
         if self.tasks and task_family(task) not in trained:
-            raise ValueError(f"this model was trained on {', '.join(self.tasks)}, not on {task!r}; "
+            raise InputError(f"this model was trained on {', '.join(self.tasks)}, not on {task!r}; "
                              f"train one for it with gem-lite train --task {task}")
 
     def decide(self, obs, instruction: str, task: str | None = None) -> Decision:
@@ -109,9 +111,11 @@ def load_agent(path: str | Path, device: str = "cpu", backend=None) -> Agent:
     """Rebuild the agent saved by ``training.run.train`` (policy weights, relevancy settings,
     crop database). Raises FileNotFoundError / CheckpointMismatchError with what to do."""
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no checkpoint at {path}: train one with gem-lite train ... --out {path}")
-    state = torch.load(path, weights_only=True, map_location="cpu")
+    state = load_torch(path, "checkpoint", f"pass the --out file of gem-lite train, or train one with "
+                                           f"gem-lite train ... --out {path}")
+    if not isinstance(state, dict) or not {"policy", "model"} <= set(state):
+        raise CheckpointMismatchError(f"{path} is a torch file but not a gem_lite checkpoint; pass the --out "
+                                      "file of gem-lite train")
     if "run" not in state:
         raise CheckpointMismatchError(f"{path} is a bare trainer checkpoint without the run record "
                                       "(tasks, relevancy, crop database); train with gem-lite train")

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..errors import InputError
 from ..models import (Ablation, BaselineConfig, CLIPortPick, CLIPortPlace, PickConfig, PickModule, PlaceConfig,
                       PlaceModule, TransporterLanPick, TransporterLanPlace, action_map_loss, decode_action,
                       maps_to_action)
@@ -96,7 +97,7 @@ class GemPolicy(Policy):
     def __init__(self, pick: PickConfig, place: PlaceConfig, backend: str):
         super().__init__(backend)
         if pick.text_dim != place.text_dim:
-            raise ValueError(f"pick and place text_dim differ ({pick.text_dim} vs {place.text_dim})")
+            raise InputError(f"pick and place text_dim differ ({pick.text_dim} vs {place.text_dim})")
         self.pick, self.place = PickModule(pick), PlaceModule(place)
 
     def pick_logits(self, batch):
@@ -141,7 +142,7 @@ class CLIPortPolicy(Policy):
 
 def _dense(batch: dict) -> torch.Tensor:
     if "dense" not in batch:
-        raise ValueError("the CLIPort-style policy needs the dense CLIP grid: build examples with dense=True")
+        raise InputError("the CLIPort-style policy needs the dense CLIP grid: build examples with dense=True")
     return batch["dense"]
 
 
@@ -155,13 +156,13 @@ def make_policy(kind: str, text_dim: int, backend: str, ablation: Ablation = Abl
         return GemPolicy(PickConfig(text_dim=text_dim, n_rotations=n_rotations, ablation=ablation),
                          PlaceConfig(text_dim=text_dim, n_rotations=n_rotations, ablation=ablation), backend)
     if ablation != Ablation():
-        raise ValueError(f"ablations are switches of GEM; the {kind!r} baseline takes none")
+        raise InputError(f"ablations are switches of GEM; the {kind!r} baseline takes none")
     config = BaselineConfig(text_dim=text_dim, clip_dim=text_dim, n_rotations=n_rotations)
     if kind == "transporter-lan":
         return TransporterLanPolicy(config, backend)
     if kind == "cliport":
         return CLIPortPolicy(config, backend)
-    raise ValueError(f"unknown model {kind!r}; choose one of {', '.join(POLICIES)}")
+    raise InputError(f"unknown model {kind!r}; choose one of {', '.join(POLICIES)}")
 
 
 def policy_from_description(description: dict) -> Policy:
@@ -175,4 +176,4 @@ def policy_from_description(description: dict) -> Policy:
         return TransporterLanPolicy(config, backend)
     if kind == "cliport":
         return CLIPortPolicy(config, backend)
-    raise ValueError(f"unknown model {kind!r} in the checkpoint; known: {', '.join(POLICIES)}")
+    raise InputError(f"unknown model {kind!r} in the checkpoint; known: {', '.join(POLICIES)}")

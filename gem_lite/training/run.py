@@ -14,6 +14,7 @@ from pathlib import Path
 
 import torch
 
+from ..errors import InputError, MissingError
 from ..models import ablation_from_name
 from ..relevancy.backends import load_backend
 from ..relevancy.extractor import RelevancyExtractor
@@ -43,11 +44,13 @@ class TrainSpec:
 
     def __post_init__(self):
         if not self.tasks:
-            raise ValueError("give at least one task to train on")
+            raise InputError("give at least one task to train on")
         for task in self.tasks:
             make_task(task)  # unknown names raise, listing the valid ones
         if self.n_demos < 1:
-            raise ValueError(f"n_demos must be at least 1, got {self.n_demos}")
+            raise InputError(f"n_demos must be at least 1, got {self.n_demos} (--demos)")
+        if self.n_val < 0:
+            raise InputError(f"n_val must be at least 0, got {self.n_val} (--val-demos)")
         ablation_from_name(self.ablation)
 
 
@@ -55,13 +58,15 @@ def training_demos(data: str | Path, task: str, n: int) -> list[Episode]:
     """The first ``n`` stored train demonstrations of ``task``; clear errors when there are fewer."""
     folder = episode_dir(data, task, "train")
     collect_hint = f"gem-lite collect --task {task} --split train --n {n} --data {data}"
+    if Path(data).exists() and not Path(data).is_dir():
+        raise InputError(f"--data {data} is a file, not a dataset folder; pass the folder given to gem-lite collect")
     if not folder.is_dir():
-        raise FileNotFoundError(f"no demonstrations of {task} in {data} (missing {folder}); run {collect_hint}")
+        raise MissingError(f"no demonstrations of {task} in {data} (missing {folder}); run {collect_hint}")
     if not list_episodes(folder):
-        raise FileNotFoundError(f"{folder} holds no demonstrations; run {collect_hint}")
+        raise MissingError(f"{folder} holds no demonstrations; run {collect_hint}")
     episodes = load_episodes(folder)
     if len(episodes) < n:
-        raise ValueError(f"asked for {n} demonstrations of {task} but {folder} holds only {len(episodes)}; "
+        raise InputError(f"asked for {n} demonstrations of {task} but {folder} holds only {len(episodes)}; "
                          f"collect more with {collect_hint} (collection resumes)")
     return sorted(episodes, key=lambda e: e.seed)[:n]
 
@@ -78,11 +83,14 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
           device: str = "cpu", progress: bool = True) -> Trainer:
     """Train ``spec`` on the demonstrations in ``data`` into checkpoint ``out`` (see module docstring).
     An existing ``out`` of the same run is resumed; of another run, refused. Returns the trainer."""
+    out = Path(out)
+    if out.is_dir():
+        raise InputError(f"--out {out} is a folder; give a checkpoint file path such as {out / 'gem.ckpt'}")
+    backend = load_backend(spec.backend, device)  # before any slow work: an unavailable backend fails at once
     train_eps = [ep for task in spec.tasks for ep in training_demos(data, task, spec.n_demos)]
     val_eps = [ep for task in spec.tasks for ep in validation_demos(data, task, spec.n_val, progress)]
 
     ablation = ablation_from_name(spec.ablation)
-    backend = load_backend(spec.backend, device)
     rel_config = relevancy_config(ablation)
     database = database_from_episodes(backend, train_eps) if rel_config.use_visual else None
     extractor = RelevancyExtractor(backend, rel_config, database)

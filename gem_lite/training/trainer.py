@@ -24,7 +24,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from ..io import atomic_torch_save
+from ..errors import DataError, GemLiteError, InputError
+from ..io import atomic_torch_save, load_torch
 from ..models.core import ConfigBase
 from .data import Example, make_batch
 
@@ -52,9 +53,25 @@ class TrainConfig(ConfigBase):
     grad_clip: float = 10.0
     cosine: bool = True
 
+    def __post_init__(self):
+        for name in ("steps", "batch_size"):
+            if getattr(self, name) < 1:
+                raise InputError(f"TrainConfig.{name} must be at least 1, got {getattr(self, name)} "
+                                 f"(--{name.replace('_', '-')})")
+        if not (0 < self.lr < float("inf")):
+            raise InputError(f"TrainConfig.lr must be a finite number above 0, got {self.lr} (--lr)")
+        if self.seed < 0:
+            raise InputError(f"TrainConfig.seed must be at least 0, got {self.seed} (--seed)")
+        if self.val_every < 0 or self.checkpoint_every < 0 or self.grad_clip < 0 or self.max_shift < 0:
+            raise InputError("val_every, checkpoint_every, grad_clip and max_shift must be at least 0")
 
-class CheckpointMismatchError(ValueError):
+
+class CheckpointMismatchError(DataError):
     """A checkpoint was made for another model, backend or config."""
+
+
+class LossNotFiniteError(GemLiteError, FloatingPointError):
+    """The training loss became NaN or infinite."""
 
 
 class Trainer:
@@ -65,7 +82,7 @@ class Trainer:
                  val_examples: list[Example] | None = None, checkpoint: str | Path | None = None,
                  run: dict | None = None, device: str | torch.device = "cpu"):
         if not examples:
-            raise ValueError("no training examples: collect demonstrations first (gem-lite collect)")
+            raise InputError("no training examples: collect demonstrations first (gem-lite collect)")
         self.device = torch.device(device)
         self.policy, self.examples, self.config, self.run = policy.to(self.device), examples, config, run
         self.val_examples = val_examples or []
@@ -73,10 +90,14 @@ class Trainer:
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=config.lr)
         self.rng = np.random.default_rng(config.seed)
         self.step, self.history = 0, []
+        self._updating, self._last_loss = False, float("nan")
 
     # ----- loop ------------------------------------------------------------------------------
     def train(self, progress: bool = True) -> list[dict]:
-        """Run until ``config.steps``; Ctrl-C writes a checkpoint first (then re-raises)."""
+        """Run until ``config.steps``. Ctrl-C writes a checkpoint first (then re-raises) that resumes
+        exactly as if the run had not stopped: the state as of the last completed step, with the
+        sampler's state from before the interrupted step drew from it. An interrupt during the
+        weight update itself (a few microseconds) keeps the previous checkpoint instead."""
         cfg = self.config
         # Once the maps sharpen, softmax tails underflow to denormal floats and the correlation
         # backward gets 30-40x slower on x86 CPUs; flushing them to zero costs nothing here.
@@ -85,9 +106,15 @@ class Trainer:
         running = None
         try:
             while self.step < cfg.steps:
-                loss = self._train_step()
+                sampler = self.rng.bit_generator.state  # restored if this step is interrupted
+                try:
+                    loss = self._train_step()
+                except KeyboardInterrupt:
+                    if self._updating:
+                        raise _UpdateInterrupted() from None
+                    self.rng.bit_generator.state = sampler
+                    raise
                 running = loss if running is None else 0.95 * running + 0.05 * loss
-                self.step += 1
                 bar.update(1)
                 bar.set_postfix(loss=f"{running:.3f}")
                 record = {"step": self.step, "loss": loss}
@@ -97,7 +124,13 @@ class Trainer:
                 self.history.append(record)
                 if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
                     self.save()
+        except _UpdateInterrupted:
+            raise KeyboardInterrupt("interrupted during a weight update; the last periodic checkpoint is kept") from None
         except KeyboardInterrupt:
+            # Interrupted after a step's update but before its record: the resumed run starts at the
+            # next step, so the record is written now or never.
+            if self.step and (not self.history or self.history[-1]["step"] != self.step):
+                self.history.append({"step": self.step, "loss": self._last_loss})
             self.save()
             raise
         finally:
@@ -120,14 +153,18 @@ class Trainer:
                            self.config.max_shift)
         loss, _ = self.policy.loss(self._to_device(batch))
         if not torch.isfinite(loss):
-            raise FloatingPointError(f"the loss became {loss.item()} at step {self.step + 1}; lower the learning "
+            raise LossNotFiniteError(f"the loss became {loss.item()} at step {self.step + 1}; lower the learning "
                                      f"rate (now {self.config.lr}) or check the inputs for NaN")
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.config.grad_clip:
             torch.nn.utils.clip_grad_norm_(self.policy.parameters(), self.config.grad_clip)
+        self._last_loss = float(loss.item())
+        self._updating = True  # weights and step counter change together, or the step did not happen
         self.optimizer.step()
-        return float(loss.item())
+        self.step += 1
+        self._updating = False
+        return self._last_loss
 
     @torch.no_grad()
     def validate(self, batch_size: int = 8) -> float:
@@ -156,17 +193,22 @@ class Trainer:
 
     def resume(self, path: str | Path | None = None) -> bool:
         """Load model, optimiser, step, sampler state and history from a checkpoint, if it exists.
-        Raises CheckpointMismatchError when it was made for another policy or backend."""
+        Raises CheckpointMismatchError when it was made for another policy, run or training config
+        (a finished run rerun with another --lr would otherwise train nothing and claim the new value)."""
         path = Path(path) if path else self.checkpoint
         if path is None or not path.exists():
             return False
-        state = torch.load(path, weights_only=True, map_location="cpu")
+        state = load_torch(path, "checkpoint", "pass the --out file of a gem-lite train run, or a new path to start one")
+        if not isinstance(state, dict) or not {"model", "optimizer", "step", "rng"} <= set(state):
+            raise CheckpointMismatchError(f"{path} is not a gem_lite training checkpoint; use another --out path")
         for what, mine, theirs in (("model", self.policy.describe(), state.get("policy", {})),
-                                   ("run", _comparable(self.run), _comparable(state.get("run")))):
+                                   ("run", _comparable(self.run), _comparable(state.get("run"))),
+                                   ("training config", asdict(self.config), state.get("config", {}))):
             if mine != theirs:
                 diff = {k: (theirs.get(k), mine.get(k)) for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k)}
                 raise CheckpointMismatchError(f"checkpoint {path} does not match this {what}: (checkpoint, now) = "
-                                              f"{diff}; use another checkpoint path or delete this one")
+                                              f"{diff}; rerun with the checkpoint's values to resume, or use another "
+                                              "checkpoint path (--out) to start a new run")
         self.policy.load_state_dict(state["model"])
         self.policy.to(self.device)
         self.optimizer.load_state_dict(state["optimizer"])
@@ -175,9 +217,17 @@ class Trainer:
         return True
 
 
+class _UpdateInterrupted(Exception):
+    """Internal: Ctrl-C arrived while the weights were being updated (nothing is saved)."""
+
+
 def _comparable(run: dict | None) -> dict:
-    """The run record without its crop database (rebuilt on resume: equal values, new tensors)."""
-    return {k: v for k, v in (run or {}).items() if k != "database"}
+    """The run record without its crop database (rebuilt on resume: equal values, new tensors),
+    with the data folder as an absolute path (``--data ./base`` and ``--data base`` are one run)."""
+    out = {k: v for k, v in (run or {}).items() if k != "database"}
+    if isinstance(out.get("data"), str):
+        out["data"] = str(Path(out["data"]).resolve())
+    return out
 
 
 def learning_curve(history: list[dict], window: int = 20) -> tuple[np.ndarray, np.ndarray]:

@@ -22,6 +22,7 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
+from ..errors import InputError
 from ..models import PickModule, decode_action, scenes
 from ..models.rotation import correlate
 from ..models.steerable_kernel import SteerableKernel
@@ -68,7 +69,7 @@ def find_scene(env: Environment, task: str, split: str, accept: Callable[[Scene]
         scene = Scene(obs, info, parse_instruction(info["instruction"], task))
         if accept(scene):
             return scene
-    raise ValueError(f"no scene of {task!r} ({split}) among the first {max_seeds} seeds is accepted")
+    raise InputError(f"no scene of {task!r} ({split}) among the first {max_seeds} seeds is accepted")
 
 
 def hit_rates(extractor: RelevancyExtractor, scenes_: Sequence[Scene], kind: str = "fused",
@@ -79,7 +80,7 @@ def hit_rates(extractor: RelevancyExtractor, scenes_: Sequence[Scene], kind: str
     override the extractor's config (both settings share the cached patch embeddings).
     """
     if kind not in ("textual", "visual", "fused"):
-        raise ValueError(f"kind must be 'textual', 'visual' or 'fused', got {kind!r}")
+        raise InputError(f"kind must be 'textual', 'visual' or 'fused', got {kind!r}")
     hits = []
     for s in scenes_:
         row = []
@@ -88,7 +89,7 @@ def hit_rates(extractor: RelevancyExtractor, scenes_: Sequence[Scene], kind: str
             row.append(False if m is None else argmax_on_target(m, s.obs.top_down.segmentation, bodies)[1])
         hits.append(row)
     if not hits:
-        raise ValueError("no scenes given")
+        raise InputError("no scenes given")
     rates = np.mean(hits, axis=0)
     return float(rates[0]), float(rates[1])
 
@@ -144,7 +145,7 @@ def best_matches(database: CropDatabase, backend, queries: Sequence[str], thresh
     """For each query phrase, the database key (K_crop row) closest to E_l and whether
     ``query_crop`` retrieves it at ``threshold``. Unknown words are not warned about here."""
     if len(database) == 0:
-        raise ValueError("the crop database is empty; build it from demonstrations first")
+        raise InputError("the crop database is empty; build it from demonstrations first")
     embeddings = encode_phrases(backend, list(queries), warn_unknown=False)  # (Q, D)
     out = []
     for query, e in zip(queries, embeddings):

@@ -24,10 +24,12 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from ..errors import GemLiteError, InputError, StateError
 from ..perception.geometry import quat_to_yaw, yaw_to_quat
 from ..relevancy.language import parse_instruction
 from ..sim.env import Environment
 from ..sim.rollout import seed_everything
+from ..sim.seeds import check_split
 from ..sim.tasks import make_task
 from ..training.agent import Agent, load_agent
 from .recorder import MeshcatRecorder
@@ -67,17 +69,25 @@ class Playground:
         self.scene_html = ""
         self._base_pose = None  # (body, position, yaw) of the picked object at reset
         if not self.set_task_seed(task, seed, split):
-            raise ValueError(self.error)
+            raise InputError(self.error)
 
     # ----- callbacks -------------------------------------------------------------------------
     def set_task_seed(self, task: str, seed: int, split: str | None = None) -> bool:
         """New scene; the phrases become those of its instruction. Returns False on bad input."""
         def reset():
             split_ = split or self.split
-            make_task(task)
+            make_task(task)  # every check before the environment changes: a refusal leaves the scene as it was
+            check_split(split_)
             self.agent.check_task(task)
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+                raise InputError(f"seed must be a whole number of at least 0, got {seed!r}")
             seed_everything(int(seed))
-            obs, info = self.env.reset(task, int(seed), split_)
+            try:
+                obs, info = self.env.reset(task, int(seed), split_)
+            except Exception:
+                if self.obs is not None:  # the scene could not be built: rebuild the previous one
+                    self.env.reset(self.task, self.seed, self.split)
+                raise
             self.task, self.seed, self.split = task, int(seed), split_
             self.obs, self.info, self.last_step, self.angle_deg = obs, info, None, 0.0
             body = info["pick_bodies"][0]
@@ -93,7 +103,7 @@ class Playground:
         def apply():
             for role, phrase in (("pick", pick), ("place", place)):
                 if not isinstance(phrase, str) or not phrase.strip():
-                    raise ValueError(f"the {role} phrase is empty: name an object, e.g. "
+                    raise InputError(f"the {role} phrase is empty: name an object, e.g. "
                                      f"'{'red block' if role == 'pick' else 'blue bowl'}'")
             self.pick_phrase, self.place_phrase = " ".join(pick.split()), " ".join(place.split())
             self._recompute()
@@ -101,19 +111,19 @@ class Playground:
 
     def set_instruction(self, instruction: str) -> bool:
         """Parse a whole instruction (the task's template) into the two phrases, then ``set_phrases``."""
-        try:
-            goals = parse_instruction(instruction, self.task)
-        except ValueError as err:
-            self.error = str(err)
+        goals = []
+        if not self._guard(lambda: goals.append(parse_instruction(instruction, self.task))):
             return False
-        return self.set_phrases(goals.pick, goals.place)
+        return self.set_phrases(goals[0].pick, goals[0].place)
 
     def rotate_object(self, degrees: float) -> bool:
         """Turn the picked object to ``degrees`` about world z relative to its pose at reset (in
         place, no physics step), re-render the cameras and recompute maps and action."""
         def apply():
+            if not np.isfinite(float(degrees)):
+                raise InputError(f"the angle must be a finite number of degrees, got {degrees!r}")
             if self.last_step is not None:
-                raise RuntimeError("the scene has changed since the reset (an action ran); "
+                raise StateError("the scene has changed since the reset (an action ran); "
                                    "choose a task and seed again to rotate the object")
             body, pos, yaw = self._base_pose
             p.resetBasePositionAndOrientation(body, pos, yaw_to_quat(yaw + np.deg2rad(degrees)),
@@ -127,7 +137,7 @@ class Playground:
         """Execute the current argmax action; the replay of the motion becomes ``scene_html``."""
         def apply():
             if self.env.done:
-                raise RuntimeError("this episode is over; choose a task and seed to start a new one")
+                raise StateError("this episode is over; choose a task and seed to start a new one")
             recorder = MeshcatRecorder(self.env.client, fps=self.env.config.hz / self.env.config.frame_every)
             recorder.capture()
             self.env.frame_callbacks.append(recorder.capture)
@@ -172,7 +182,7 @@ class Playground:
             warnings.simplefilter("always")
             try:
                 fn()
-            except (ValueError, RuntimeError, KeyError, IndexError) as err:
+            except GemLiteError as err:  # anything else is a bug: it raises
                 self.error = f"{type(err).__name__}: {err}"
         self.notes = [str(w.message) for w in caught]
         return self.error is None

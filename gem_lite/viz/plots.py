@@ -15,6 +15,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..errors import InputError
+
 TARGET_COLOUR = "white"
 HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR = "lime", "red", "white"
 
@@ -43,7 +45,7 @@ def to_rgb(features, lim: float | None = None) -> np.ndarray:
     scaled by one limit (default: their largest magnitude) so that zero is mid-grey in all three."""
     f = _numpy(features).astype(np.float64)
     if f.ndim != 3:
-        raise ValueError(f"expected (C, H, W) features, got shape {f.shape}")
+        raise InputError(f"expected (C, H, W) features, got shape {f.shape}")
     f = f[[i % f.shape[0] for i in range(3)]]
     lim = max(float(np.abs(f).max()) if lim is None else float(lim), 1e-12)
     return np.clip(0.5 + 0.5 * f / lim, 0.0, 1.0).transpose(1, 2, 0)
@@ -273,7 +275,7 @@ def plot_crop_gallery(crops: np.ndarray, titles: Sequence[str], ncols: int = 8, 
     plt = _plt()
     n = min(len(crops), max_crops)
     if n == 0:
-        raise ValueError("no crops to draw: the database is empty")
+        raise InputError("no crops to draw: the database is empty")
     ncols = min(ncols, n)
     nrows = -(-n // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(1.6 * ncols, 1.9 * nrows), squeeze=False)

@@ -30,6 +30,8 @@ from meshcat.path import Path
 from gem_lite.io import atomic_write_bytes
 from gem_lite.viz.scene import PybulletScene, meshcat_object, pose_to_matrix
 
+from ..errors import InputError, MissingError
+
 VIEWER_JS = FsPath(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 MESHCAT_ROOT = ("meshcat",)  # every meshcat viewer path starts here
 
@@ -85,7 +87,7 @@ class MeshcatRecorder:
 
     def __init__(self, client_id: int, fps: float = 30.0, root: str = "pybullet"):
         if fps <= 0:
-            raise ValueError(f"fps must be positive, got {fps}")
+            raise InputError(f"fps must be positive, got {fps}")
         self.scene = PybulletScene(client_id, root=root)
         self.fps = float(fps)
         self._frames: list[tuple[np.ndarray, np.ndarray]] = []  # (node indices (K,), poses (K, 7))
@@ -207,7 +209,7 @@ def _pose_matrix(pose7: np.ndarray) -> np.ndarray:
 def _viewer_js() -> str:
     """meshcat's bundled viewer, made safe to inline: '</script' inside it would end the tag."""
     if not VIEWER_JS.is_file():
-        raise FileNotFoundError(f"meshcat viewer bundle not found at {VIEWER_JS}; "
+        raise MissingError(f"meshcat viewer bundle not found at {VIEWER_JS}; "
                                 "gem_lite needs meshcat==0.3.2 (pip install meshcat==0.3.2)")
     return VIEWER_JS.read_text(encoding="utf-8").replace("</script", "<\\/script")
 

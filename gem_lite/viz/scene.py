@@ -47,6 +47,7 @@ import pybullet as pb
 
 from meshcat import geometry as mg
 
+from ..errors import InputError
 from ..perception.cameras import quat_to_matrix
 
 PLANE_SIZE_M = 4.0  # side of the slab drawn for a GEOM_PLANE visual, metres
@@ -194,7 +195,7 @@ class PybulletScene:
 
     def __init__(self, client_id: int, root: str = "pybullet"):
         if not pb.isConnected(physicsClientId=client_id):
-            raise ValueError(f"pybullet client {client_id} is not connected")
+            raise InputError(f"pybullet client {client_id} is not connected")
         self.client_id = client_id
         self.root = (root,)
         self.links: list[LinkNode] = []  # every node ever seen, in creation order (stable indices)

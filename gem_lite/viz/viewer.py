@@ -30,11 +30,13 @@ from meshcat.visualizer import ViewerWindow
 
 from gem_lite.viz.scene import PybulletScene, meshcat_object
 
+from ..errors import InputError, StateError
+
 LOOPBACK = "127.0.0.1"
 _PARENT_POLL_S = 1.0  # how often the server checks that the process that started it still exists
 
 
-class ViewerError(RuntimeError):
+class ViewerError(StateError):
     """The meshcat server is gone, did not start, or did not answer in time."""
 
 
@@ -214,7 +216,7 @@ class LiveViewer:
         One ``set_transform`` round trip per link node (about 0.25 ms each on loopback).
         """
         if self.client_id is None:
-            raise ValueError("this viewer mirrors no pybullet client (client_id=None)")
+            raise InputError("this viewer mirrors no pybullet client (client_id=None)")
         if self.closed:
             raise ViewerError("the viewer is closed")
         if self._window.server_proc.poll() is not None:  # fail fast even with nothing to send

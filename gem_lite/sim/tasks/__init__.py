@@ -1,6 +1,7 @@
 """The task registry: CLI name -> task class. A new task is one small module plus one line here."""
 from __future__ import annotations
 
+from ...errors import InputError
 from .align_rope import AlignRope
 from .assembling_kits_seq import AssemblingKitsSeq
 from .packing_boxes_pairs import PackingBoxesPairs
@@ -39,9 +40,9 @@ def make_task(full_name: str) -> Task:
             variant = full_name[len(name) + 1:]
             if variant in cls.variants:
                 return cls(variant=variant)
-            raise ValueError(f"unknown variant {variant!r} of task {name!r}; valid variants: "
+            raise InputError(f"unknown variant {variant!r} of task {name!r}; valid variants: "
                              f"{', '.join(cls.variants)}")
-    raise ValueError(f"unknown task {full_name!r}; valid tasks: {', '.join(task_names())}")
+    raise InputError(f"unknown task {full_name!r}; valid tasks: {', '.join(task_names())}")
 
 
 __all__ = ["TASKS", "Goal", "Part", "Target", "Task", "Zone", "box_points", "make_task", "task_names"]

@@ -18,6 +18,7 @@ import numpy as np
 
 import pybullet as p
 
+from ...errors import InputError
 from ...perception.geometry import yaw_to_quat
 from ..colors import BROWNS, rgba, split_colors
 from ..shapes import SHAPE_HEIGHT, SHAPE_NAMES, SYMMETRY, add_hole, add_shape, circumradius, split_shapes
@@ -42,7 +43,7 @@ def spatial_words(holes_xy, shape_ids) -> list[str]:
     xy = np.asarray(holes_xy, float)
     ids = list(shape_ids)
     if xy.shape != (len(ids), 2):
-        raise ValueError(f"holes_xy must be (n, 2) for n = {len(ids)} shape ids, got {xy.shape}")
+        raise InputError(f"holes_xy must be (n, 2) for n = {len(ids)} shape ids, got {xy.shape}")
     words = []
     for i, sid in enumerate(ids):
         d = np.array([xy[j] - xy[i] for j, other in enumerate(ids) if j != i and other == sid]).reshape(-1, 2)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...errors import StateError
 from ..assets import SMALL_BLOCK_SIZE, add_small_block, add_visual_bars
 from ...perception.geometry import TASK_BOUNDS
 from ..colors import rgba, split_colors
@@ -93,7 +94,7 @@ class SeparatingPiles(Task):
             if all(np.hypot(xy[0] - z.pose.position[0], xy[1] - z.pose.position[1]) >= MIN_ZONE_DISTANCE
                    for z in others):
                 return xy, yaw
-        raise RuntimeError(f"no zone pose {MIN_ZONE_DISTANCE} m from the others (seed {env.seed})")
+        raise StateError(f"no zone pose {MIN_ZONE_DISTANCE} m from the others (seed {env.seed})")
 
     # ----- oracle ----------------------------------------------------------------------------
     def oracle_action(self, env, rng: np.random.Generator | None = None) -> Action:

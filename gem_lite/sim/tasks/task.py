@@ -25,6 +25,7 @@ from typing import ClassVar
 import numpy as np
 import pybullet as p
 
+from ...errors import InputError
 from ...perception.geometry import quat_to_yaw
 from ..assets import add_container
 from ..colors import BROWNS
@@ -130,12 +131,12 @@ class Goal:
 
     def __post_init__(self):
         if self.matches.shape != (len(self.objects), len(self.targets)):
-            raise ValueError(f"matches must be (n_objects, n_targets) = {(len(self.objects), len(self.targets))}, "
+            raise InputError(f"matches must be (n_objects, n_targets) = {(len(self.objects), len(self.targets))}, "
                              f"got {self.matches.shape}")
         if self.metric not in ("pose", "zone"):
-            raise ValueError(f"unknown goal metric {self.metric!r}; supported: 'pose', 'zone'")
+            raise InputError(f"unknown goal metric {self.metric!r}; supported: 'pose', 'zone'")
         if self.metric == "zone" and (self.zone is None or len(self.points) != len(self.objects)):
-            raise ValueError("a zone goal needs zone=Zone(...) and one (K, 3) points array per object")
+            raise InputError("a zone goal needs zone=Zone(...) and one (K, 3) points array per object")
 
 
 @dataclass
