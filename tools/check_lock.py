@@ -5,16 +5,22 @@ For every target it runs pip's resolver for that platform without installing any
     pip install --dry-run --ignore-installed --quiet --report REPORT --platform TAG ...
         --python-version 3.11.5 --implementation cp --only-binary=:all: -r environment.lock
 
-pip evaluates the lock's environment markers for the target (``sys_platform`` and
-``platform_machine`` follow from the platform tags), so the CUDA packages drop out on macOS and
-Windows. ``--only-binary=:all:`` is what pip demands with ``--platform``: a package with no wheel
-for the target counts as not resolving, which is also what a student without a compiler meets.
+pip evaluates environment markers for the machine it runs on, whatever ``--platform`` says, so
+this script first evaluates the lock's own markers for each target (``lock_for``: the CUDA and
+triton pins drop out on macOS and Windows) and hands pip the filtered copy. The markers inside
+the packages' metadata are still pip's, evaluated for this machine; torch's wheels for macOS and
+Windows list no CUDA packages at all, so torch resolves as it would there. ``--only-binary=:all:``
+is what pip demands with ``--platform``: a package with no wheel for the target counts as not
+resolving, which is also what a student without a compiler meets.
 
     python tools/check_lock.py              # all three platforms
     python tools/check_lock.py linux        # one of: linux, macos, windows
     python tools/check_lock.py --report-dir DIR   # keep each pip --report JSON there
 
 Prints one line per platform (resolves / FAILS with pip's reason) and exits 1 if any failed.
+A platform whose full lock fails is tried again without ``SOURCE_BUILDS`` (pins that PyPI has only
+as source for it, which pip then compiles): "resolves, building pybullet from source" means
+everything else has wheels there.
 This is not a test: it needs the package index.
 """
 from __future__ import annotations
@@ -29,6 +35,17 @@ from pathlib import Path
 LOCK = Path(__file__).resolve().parent.parent / "environment.lock"
 PYTHON = "3.11.5"
 """The oldest Python the lock installs on: pip reads "3.11" as 3.11.0, and some pins need 3.11.5."""
+
+SOURCE_BUILDS = ("pybullet",)
+"""Pins with wheels for Linux only: on macOS and Windows pip builds them from the sdist, which needs
+a C++ compiler (Xcode command line tools; Microsoft C++ Build Tools)."""
+
+MARKER_ENV = {
+    "linux": {"sys_platform": "linux", "platform_system": "Linux", "platform_machine": "x86_64", "os_name": "posix"},
+    "macos": {"sys_platform": "darwin", "platform_system": "Darwin", "platform_machine": "arm64", "os_name": "posix"},
+    "windows": {"sys_platform": "win32", "platform_system": "Windows", "platform_machine": "AMD64", "os_name": "nt"},
+}
+"""The marker variables of each target (the rest: CPython ``PYTHON``)."""
 
 PLATFORMS = {
     "linux": ("Linux x86_64", [f"manylinux_2_{minor}_x86_64" for minor in range(34, 16, -1)]
@@ -49,6 +66,27 @@ def resolve(tags: list[str], lock: Path, report: Path) -> subprocess.CompletedPr
     for tag in tags:
         cmd += ["--platform", tag]
     return subprocess.run(cmd, capture_output=True, text=True)
+
+
+def lock_for(name: str, lock: Path, without: tuple[str, ...] = ()) -> tuple[str, int]:
+    """The lock's text with each marked line kept or dropped by its marker evaluated for target
+    ``name``, and the pins of ``without`` left out; returns (text, number of lines dropped by markers)."""
+    from packaging.markers import Marker
+
+    env = {**MARKER_ENV[name], "python_version": PYTHON.rsplit(".", 1)[0], "python_full_version": PYTHON,
+           "implementation_name": "cpython", "platform_python_implementation": "CPython"}
+    kept, dropped = [], 0
+    for line in lock.read_text().splitlines():
+        requirement, _, marker = line.partition(";")
+        if requirement.split("==")[0].strip().lower() in without:
+            continue
+        if marker.strip() and not line.lstrip().startswith("#"):
+            if not Marker(marker.strip()).evaluate(env):
+                dropped += 1
+                continue
+            line = requirement.strip()
+        kept.append(line)
+    return "\n".join(kept) + "\n", dropped
 
 
 def installed_set(report: Path) -> list[str]:
@@ -72,16 +110,23 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error(f"unknown platform {name!r}; choose from {', '.join(PLATFORMS)}")
             label, tags = PLATFORMS[name]
             report = out_dir / f"{name}.json"
-            result = resolve(tags, args.lock, report)
+            for without in ((), SOURCE_BUILDS):
+                text, dropped = lock_for(name, args.lock, without)
+                filtered = Path(tmp) / f"{name}.lock"
+                filtered.write_text(text)
+                result = resolve(tags, filtered, report)
+                if result.returncode == 0:
+                    break
+                reason = [line for line in result.stderr.splitlines() if line.strip()][-1]
+                print(f"{label:15s} FAILS{' also without ' + ', '.join(without) if without else ''}: {reason}")
             if result.returncode == 0:
                 packages = installed_set(report)
-                print(f"{label:15s} resolves: {len(packages)} packages "
-                      f"(torch {next((p.split('==')[1] for p in packages if p.startswith('torch==')), '?')}, "
+                torch = next((p.split("==")[1] for p in packages if p.startswith("torch==")), "?")
+                print(f"{label:15s} resolves{', building ' + ', '.join(without) + ' from source' if without else ''}: "
+                      f"{len(packages)} wheels, {dropped} lock lines dropped by markers (torch {torch}, "
                       f"{sum(p.startswith(('nvidia-', 'cuda-', 'triton')) for p in packages)} CUDA/triton)")
             else:
                 failed += 1
-                reason = [line for line in result.stderr.splitlines() if line.strip()][-3:]
-                print(f"{label:15s} FAILS: " + " | ".join(reason))
     return 1 if failed else 0
 
 
