@@ -5,13 +5,12 @@ For every target it runs pip's resolver for that platform without installing any
     pip install --dry-run --ignore-installed --quiet --report REPORT --platform TAG ...
         --python-version 3.11.5 --implementation cp --only-binary=:all: -r environment.lock
 
-pip evaluates environment markers for the machine it runs on, whatever ``--platform`` says, so
-this script first evaluates the lock's own markers for each target (``lock_for``: the CUDA and
-triton pins drop out on macOS and Windows) and hands pip the filtered copy. The markers inside
-the packages' metadata are still pip's, evaluated for this machine; torch's wheels for macOS and
-Windows list no CUDA packages at all, so torch resolves as it would there. ``--only-binary=:all:``
-is what pip demands with ``--platform``: a package with no wheel for the target counts as not
-resolving, which is also what a student without a compiler meets.
+pip evaluates environment markers for the machine it runs on, whatever ``--platform`` says (torch's
+Windows wheel lists its CUDA packages under ``platform_system == "Linux"``, which is true here), so
+pip runs with the target's marker variables (``MARKER_ENV``, through ``PIP_FOR_TARGET``): the
+lock's own markers and those inside every package's metadata are then read as on the target.
+``--only-binary=:all:`` is what pip demands with ``--platform``: a package with no wheel for the
+target counts as not resolving, which is also what a student without a compiler meets.
 
     python tools/check_lock.py              # all three platforms
     python tools/check_lock.py linux        # one of: linux, macos, windows
@@ -45,7 +44,7 @@ MARKER_ENV = {
     "macos": {"sys_platform": "darwin", "platform_system": "Darwin", "platform_machine": "arm64", "os_name": "posix"},
     "windows": {"sys_platform": "win32", "platform_system": "Windows", "platform_machine": "AMD64", "os_name": "nt"},
 }
-"""The marker variables of each target (the rest: CPython ``PYTHON``)."""
+"""The marker variables of each target (with CPython ``PYTHON``'s)."""
 
 PLATFORMS = {
     "linux": ("Linux x86_64", [f"manylinux_2_{minor}_x86_64" for minor in range(34, 16, -1)]
@@ -58,35 +57,34 @@ PLATFORMS = {
 it implies, so every tag a wheel of that platform may carry is listed)."""
 
 
-def resolve(tags: list[str], lock: Path, report: Path) -> subprocess.CompletedProcess:
-    """Run pip's dry-run resolver for ``tags`` (CPython ``PYTHON``); the report lists what it would install."""
-    cmd = [sys.executable, "-m", "pip", "install", "--dry-run", "--ignore-installed", "--quiet",
-           "--disable-pip-version-check", "--report", str(report), "--python-version", PYTHON,
+PIP_FOR_TARGET = """
+import json, sys
+from pip._vendor.packaging import markers
+host, target = markers.default_environment, json.loads(sys.argv[1])
+markers.default_environment = lambda: {**host(), **target}
+from pip._internal.cli.main import main
+sys.exit(main(sys.argv[2:]))
+"""
+"""pip's own entry point with its marker environment replaced by the target's."""
+
+
+def resolve(name: str, tags: list[str], lock: Path, report: Path) -> subprocess.CompletedProcess:
+    """Run pip's dry-run resolver for target ``name`` (wheels with ``tags``, CPython ``PYTHON``);
+    the report lists what it would install."""
+    env = {**MARKER_ENV[name], "python_version": PYTHON.rsplit(".", 1)[0], "python_full_version": PYTHON,
+           "implementation_name": "cpython", "platform_python_implementation": "CPython"}
+    cmd = [sys.executable, "-c", PIP_FOR_TARGET, json.dumps(env), "install", "--dry-run", "--ignore-installed",
+           "--quiet", "--disable-pip-version-check", "--report", str(report), "--python-version", PYTHON,
            "--implementation", "cp", "--only-binary=:all:", "-r", str(lock)]
     for tag in tags:
         cmd += ["--platform", tag]
     return subprocess.run(cmd, capture_output=True, text=True)
 
 
-def lock_for(name: str, lock: Path, without: tuple[str, ...] = ()) -> tuple[str, int]:
-    """The lock's text with each marked line kept or dropped by its marker evaluated for target
-    ``name``, and the pins of ``without`` left out; returns (text, number of lines dropped by markers)."""
-    from packaging.markers import Marker
-
-    env = {**MARKER_ENV[name], "python_version": PYTHON.rsplit(".", 1)[0], "python_full_version": PYTHON,
-           "implementation_name": "cpython", "platform_python_implementation": "CPython"}
-    kept, dropped = [], 0
-    for line in lock.read_text().splitlines():
-        requirement, _, marker = line.partition(";")
-        if requirement.split("==")[0].strip().lower() in without:
-            continue
-        if marker.strip() and not line.lstrip().startswith("#"):
-            if not Marker(marker.strip()).evaluate(env):
-                dropped += 1
-                continue
-            line = requirement.strip()
-        kept.append(line)
-    return "\n".join(kept) + "\n", dropped
+def lock_without(lock: Path, names: tuple[str, ...]) -> str:
+    """The lock's text without the pins of ``names``."""
+    return "".join(line for line in lock.read_text().splitlines(keepends=True)
+                   if line.split("==")[0].strip().lower() not in names)
 
 
 def installed_set(report: Path) -> list[str]:
@@ -111,10 +109,9 @@ def main(argv: list[str] | None = None) -> int:
             label, tags = PLATFORMS[name]
             report = out_dir / f"{name}.json"
             for without in ((), SOURCE_BUILDS):
-                text, dropped = lock_for(name, args.lock, without)
                 filtered = Path(tmp) / f"{name}.lock"
-                filtered.write_text(text)
-                result = resolve(tags, filtered, report)
+                filtered.write_text(lock_without(args.lock, without))
+                result = resolve(name, tags, filtered, report)
                 if result.returncode == 0:
                     break
                 reason = [line for line in result.stderr.splitlines() if line.strip()][-1]
@@ -123,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                 packages = installed_set(report)
                 torch = next((p.split("==")[1] for p in packages if p.startswith("torch==")), "?")
                 print(f"{label:15s} resolves{', building ' + ', '.join(without) + ' from source' if without else ''}: "
-                      f"{len(packages)} wheels, {dropped} lock lines dropped by markers (torch {torch}, "
+                      f"{len(packages)} wheels (torch {torch}, "
                       f"{sum(p.startswith(('nvidia-', 'cuda-', 'triton')) for p in packages)} CUDA/triton)")
             else:
                 failed += 1
