@@ -466,11 +466,14 @@ def test_11_the_lock_pins_exactly_and_marks_the_linux_only_packages():
     lock = Path(__file__).resolve().parent.parent / "environment.lock"
     lines = [line for line in lock.read_text().splitlines() if line.strip() and not line.startswith("#")]
     assert all("==" in line for line in lines)  # exact pins only
-    marked = {line.split("==")[0] for line in lines if ";" in line}
+    markers = {line.split("==")[0]: line.partition(";")[2].strip() for line in lines if ";" in line}
     linux_only = {line.split("==")[0] for line in lines if line.startswith(("nvidia-", "cuda-", "triton=="))}
-    assert len(linux_only) == 19 and marked == linux_only
-    assert all(line.endswith('; sys_platform == "linux" and platform_machine == "x86_64"')
-               for line in lines if ";" in line)
+    assert len(linux_only) == 19
+    assert {name for name, marker in markers.items()
+            if marker == 'sys_platform == "linux" and platform_machine == "x86_64"'} == linux_only
+    assert {name: marker for name, marker in markers.items() if name not in linux_only} == {
+        "appnope": 'sys_platform == "darwin"', "colorama": 'sys_platform == "win32"',
+        "pywinpty": 'sys_platform == "win32"'}  # what macOS and Windows add, pinned as tools/check_lock.py resolved it
 
 
 # ----- 12: the write order of the dataset ----------------------------------------------------------

@@ -115,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
                 if result.returncode == 0:
                     break
                 reason = [line for line in result.stderr.splitlines() if line.strip()][-1]
-                print(f"{label:15s} FAILS{' also without ' + ', '.join(without) if without else ''}: {reason}")
+                print(f"{label:15s} " + (f"FAILS also without {', '.join(without)}" if without else
+                                         "no wheel for every pin") + f": {reason}")
             if result.returncode == 0:
                 packages = installed_set(report)
                 torch = next((p.split("==")[1] for p in packages if p.startswith("torch==")), "?")
