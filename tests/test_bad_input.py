@@ -198,6 +198,7 @@ def test_3_resume_after_ctrl_c_equals_an_uninterrupted_run(examples, tmp_path, i
     (["--lr", "0.5"], 2, "'lr': (0.002, 0.5)"),
     (["--batch-size", "4"], 2, "'batch_size': (2, 4)"),
     (["--seed", "7"], 2, "'seed': (0, 7)"),
+    (["--steps", "1"], 2, "is at step 2, beyond steps = 1"),  # more steps go on; fewer would claim a shorter run
     (["--data", "./{data}"], 0, "for 2 steps"),   # the same folder spelled otherwise: resumed (done)
 ])
 def test_4_resume_refuses_other_settings_but_not_a_respelled_path(base, change, code, message, capsys,

@@ -95,7 +95,8 @@ def warn_unknown_words(backend, phrase: str) -> list[str]:
     if unknown:
         warnings.warn(f"backend {backend.name!r} does not know the word(s) {unknown} in {phrase!r}; "
                       "the relevancy map is returned but is not meaningful for them", stacklevel=3)
-    tokens, context = backend.token_count(phrase), backend.context_length
+    count = getattr(backend, "token_count", None)  # duck-typed backends (tests, notebooks) may not count
+    tokens, context = (count(phrase), backend.context_length) if count else (None, None)
     if tokens is not None and context is not None and tokens > context:
         warnings.warn(f"{phrase!r} takes {tokens} tokens but backend {backend.name!r} reads only {context}: "
                       "its end is cut off; shorten the phrase", stacklevel=3)

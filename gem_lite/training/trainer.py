@@ -194,7 +194,8 @@ class Trainer:
     def resume(self, path: str | Path | None = None) -> bool:
         """Load model, optimiser, step, sampler state and history from a checkpoint, if it exists.
         Raises CheckpointMismatchError when it was made for another policy, run or training config
-        (a finished run rerun with another --lr would otherwise train nothing and claim the new value)."""
+        (a finished run rerun with another --lr would otherwise train nothing and claim the new
+        value); only ``steps`` may grow, to train a run for longer."""
         path = Path(path) if path else self.checkpoint
         if path is None or not path.exists():
             return False
@@ -203,12 +204,16 @@ class Trainer:
             raise CheckpointMismatchError(f"{path} is not a gem_lite training checkpoint; use another --out path")
         for what, mine, theirs in (("model", self.policy.describe(), state.get("policy", {})),
                                    ("run", _comparable(self.run), _comparable(state.get("run"))),
-                                   ("training config", asdict(self.config), state.get("config", {}))):
+                                   ("training config", _settings(asdict(self.config)), _settings(state.get("config")))):
             if mine != theirs:
                 diff = {k: (theirs.get(k), mine.get(k)) for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k)}
                 raise CheckpointMismatchError(f"checkpoint {path} does not match this {what}: (checkpoint, now) = "
                                               f"{diff}; rerun with the checkpoint's values to resume, or use another "
                                               "checkpoint path (--out) to start a new run")
+        if int(state["step"]) > self.config.steps:
+            raise CheckpointMismatchError(f"checkpoint {path} is at step {int(state['step'])}, beyond steps = "
+                                          f"{self.config.steps}; rerun with --steps {int(state['step'])} or more, "
+                                          "or use another checkpoint path (--out)")
         self.policy.load_state_dict(state["model"])
         self.policy.to(self.device)
         self.optimizer.load_state_dict(state["optimizer"])
@@ -219,6 +224,11 @@ class Trainer:
 
 class _UpdateInterrupted(Exception):
     """Internal: Ctrl-C arrived while the weights were being updated (nothing is saved)."""
+
+
+def _settings(config: dict | None) -> dict:
+    """A TrainConfig dict without ``steps``: a resumed run may be given more steps to go on."""
+    return {k: v for k, v in (config or {}).items() if k != "steps"}
 
 
 def _comparable(run: dict | None) -> dict:
