@@ -26,7 +26,7 @@ import torch
 from gem_lite import io as kit_io
 from gem_lite.cli import main
 from gem_lite.errors import DataError, GemLiteError, InputError, StateError
-from gem_lite.relevancy.backends import load_backend
+from gem_lite.clip.backends import load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.textual import warn_unknown_words
 from gem_lite.sim import dataset
@@ -301,7 +301,7 @@ def test_6_every_kit_error_class_derives_from_the_base():
     import inspect
 
     import gem_lite
-    from gem_lite.relevancy import backends, tiny_clip
+    from gem_lite.clip import backends, tiny_clip
     from gem_lite.sim import env, oracle
     from gem_lite.training import trainer
     from gem_lite.viz import viewer

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..config import ConfigBase
 from ..errors import InputError
-from .core import ConfigBase
 
 
 @dataclass(frozen=True)

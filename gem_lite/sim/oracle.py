@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import StateError
 from ..perception.geometry import wrap_angle
-from .primitives import Action, Pose
+from ..perception.action import Action, Pose
 from .tasks.task import world_to_object
 
 TIP_RADIUS = 0.004

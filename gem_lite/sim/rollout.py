@@ -21,7 +21,7 @@ from .dataset import (CorruptEpisodeError, episode_dir, list_episodes, load_epis
                       set_aside, write_last_attempt)
 from .env import EnvConfig, Environment, SceneError
 from .oracle import OracleFailure, oracle_action
-from .primitives import Action
+from ..perception.action import Action
 from .seeds import FIRST_SEED, check_split, split_seeds
 from .tasks import make_task
 

@@ -24,9 +24,9 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ..config import ConfigBase
 from ..errors import DataError, GemLiteError, InputError
 from ..io import atomic_torch_save, load_torch
-from ..models.core import ConfigBase
 from .data import Example, make_batch
 
 

@@ -23,12 +23,12 @@ import sys
 import time
 import weakref
 
+from gem_lite.viz.scene import PybulletScene, meshcat_object  # first: it imports meshcat quietly
+
 import meshcat
 import umsgpack
 import zmq
 from meshcat.visualizer import ViewerWindow
-
-from gem_lite.viz.scene import PybulletScene, meshcat_object
 
 from ..errors import InputError, StateError
 
