@@ -113,7 +113,7 @@ def tokenizer():
     expected = model_config()["text_cfg"]["context_length"]
     if tok.context_length != expected:  # guards against open_clip's silent fallback to 77
         raise StateError(f"open_clip tokenizer for {MODEL_NAME!r} has context {tok.context_length}, "
-                           f"expected {expected}; is {CONFIG_DIR} registered?")
+                         f"expected {expected}; is {CONFIG_DIR} registered?")
     return tok
 
 

@@ -150,7 +150,7 @@ def load_episodes(folder: str | Path, n: int | None = None) -> list[Episode]:
     paths = list_episodes(folder)
     if not paths:
         raise MissingError(f"no episodes in {folder}; collect some with "
-                                f"`gem-lite collect --task TASK --split SPLIT --n N --data DIR`")
+                           f"`gem-lite collect --task TASK --split SPLIT --n N --data DIR`")
     episodes = []
     for path in paths:
         try:

@@ -147,8 +147,6 @@ def collect(task: str, split: str, n: int, data_dir: str | Path, env_config: Env
     if n < 1:
         raise InputError(f"asked for {n} demonstrations; ask for at least 1 (--n 1)")
     folder = episode_dir(data_dir, task, split)
-    if folder.exists() and not folder.is_dir():
-        raise InputError(f"{folder} is a file, not a folder; choose another --data folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as e:  # --data is a file, or the folder cannot be made

@@ -29,7 +29,6 @@ from ..perception.geometry import quat_to_yaw, yaw_to_quat
 from ..relevancy.language import parse_instruction
 from ..sim.env import Environment
 from ..sim.rollout import seed_everything
-from ..sim.seeds import check_split
 from ..sim.tasks import make_task
 from ..training.agent import Agent, load_agent
 from .recorder import MeshcatRecorder
@@ -76,17 +75,16 @@ class Playground:
         """New scene; the phrases become those of its instruction. Returns False on bad input."""
         def reset():
             split_ = split or self.split
-            make_task(task)  # every check before the environment changes: a refusal leaves the scene as it was
-            check_split(split_)
+            make_task(task)
             self.agent.check_task(task)
-            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise InputError(f"seed must be a whole number of at least 0, got {seed!r}")
-            seed_everything(int(seed))
-            try:
-                obs, info = self.env.reset(task, int(seed), split_)
+            before = self.env.task
+            try:  # env.reset checks split and seed before it changes anything
+                seed_everything(int(seed))
+                obs, info = self.env.reset(task, seed, split_)
             except Exception:
-                if self.obs is not None:  # the scene could not be built: rebuild the previous one
-                    self.env.reset(self.task, self.seed, self.split)
+                if self.obs is not None and self.env.task is not before:  # half-built: the previous scene, anew
+                    self.obs, self.info = self.env.reset(self.task, self.seed, self.split)
+                    self.last_step, self.angle_deg = None, 0.0
                 raise
             self.task, self.seed, self.split = task, int(seed), split_
             self.obs, self.info, self.last_step, self.angle_deg = obs, info, None, 0.0
@@ -124,7 +122,7 @@ class Playground:
                 raise InputError(f"the angle must be a finite number of degrees, got {degrees!r}")
             if self.last_step is not None:
                 raise StateError("the scene has changed since the reset (an action ran); "
-                                   "choose a task and seed again to rotate the object")
+                                 "choose a task and seed again to rotate the object")
             body, pos, yaw = self._base_pose
             p.resetBasePositionAndOrientation(body, pos, yaw_to_quat(yaw + np.deg2rad(degrees)),
                                               physicsClientId=self.env.client)

@@ -211,7 +211,7 @@ def _viewer_js() -> str:
     """meshcat's bundled viewer, made safe to inline: '</script' inside it would end the tag."""
     if not VIEWER_JS.is_file():
         raise MissingError(f"meshcat viewer bundle not found at {VIEWER_JS}; "
-                                "gem_lite needs meshcat==0.3.2 (pip install meshcat==0.3.2)")
+                           "gem_lite needs meshcat==0.3.2 (pip install meshcat==0.3.2)")
     return VIEWER_JS.read_text(encoding="utf-8").replace("</script", "<\\/script")
 
 
