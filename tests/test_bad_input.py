@@ -289,10 +289,7 @@ def test_6_a_bug_keeps_its_traceback(monkeypatch):
     """Only kit errors become messages: anything else is a bug and must not be hidden."""
     import gem_lite.cli as cli_module
 
-    monkeypatch.setattr(cli_module, "cmd_tasks", lambda args: [][1])
-    parser = cli_module.build_parser()
-    monkeypatch.setattr(cli_module, "build_parser", lambda: parser)
-    parser._subparsers._group_actions[0].choices["tasks"].set_defaults(func=cli_module.cmd_tasks)
+    monkeypatch.setattr(cli_module, "cmd_tasks", lambda args: [][1])  # a planted bug
     with pytest.raises(IndexError):
         main(["tasks"])
 
