@@ -11,6 +11,8 @@ import os
 import typing
 from pathlib import Path
 
+from .errors import InputError
+
 PACKAGE_DIR = Path(__file__).resolve().parent
 ASSETS_DIR = PACKAGE_DIR.parent / "assets"
 """Bundled files made by the kit itself (robot description, tiny-sim CLIP checkpoint)."""
@@ -28,7 +30,7 @@ def resolve_device(device: str | None = None) -> str:
     if device in (None, "auto"):
         return "cuda" if torch.cuda.is_available() else "cpu"
     if device.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"--device {device} asked for CUDA but torch sees no GPU; use --device cpu")
+        raise InputError(f"--device {device} asked for CUDA but torch sees no GPU; use --device cpu")
     return device
 
 
@@ -42,7 +44,7 @@ class ConfigBase:
         names = {f.name: f for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - set(names))
         if unknown:
-            raise ValueError(f"unknown {cls.__name__} key(s) {unknown}; valid keys are {sorted(names)}")
+            raise InputError(f"unknown {cls.__name__} key(s) {unknown}; valid keys are {sorted(names)}")
         hints = typing.get_type_hints(cls)
         kwargs = {}
         for key, value in values.items():

@@ -22,6 +22,7 @@ from dataclasses import asdict
 from typing import Callable
 
 from .clip.backends import load_backend
+from .errors import InputError
 from .io import atomic_write_bytes, atomic_write_json
 from .relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from .relevancy.language import parse_instruction
@@ -72,7 +73,7 @@ def find_scenes(env: Environment, task: str, split: str, n: int, accept: Callabl
                 max_seeds: int = 50, first_seed: int | None = None) -> list[Scene]:
     """The first ``n`` scenes of ``split`` (in seed order) for which ``accept(scene)`` is true.
 
-    Raises ValueError when ``max_seeds`` seeds hold fewer, naming the task and split.
+    Raises InputError when ``max_seeds`` seeds hold fewer, naming the task and split.
     """
     out = []
     for seed in split_seeds(split, max_seeds, first_seed):
@@ -82,7 +83,7 @@ def find_scenes(env: Environment, task: str, split: str, n: int, accept: Callabl
             out.append(scene)
             if len(out) == n:
                 return out
-    raise ValueError(f"only {len(out)} of {n} scenes of {task!r} ({split}) among the first {max_seeds} seeds "
+    raise InputError(f"only {len(out)} of {n} scenes of {task!r} ({split}) among the first {max_seeds} seeds "
                      f"are accepted")
 
 

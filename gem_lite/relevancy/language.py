@@ -12,7 +12,7 @@ Phrase choices (why not the raw template words):
   model's job, relevancy only has to find the object.
 - Articles and verbs are dropped ("put", "the", "in a"): they carry no location information and
   only dilute the text embedding.
-Unparsable instructions raise ``ValueError`` listing the expected forms. What a person types goes
+Unparsable instructions raise ``InputError`` (a ValueError) listing the expected forms. What a person types goes
 through ``fallback="free-form"``: a sentence no template matches is read by the small grammar of
 ``relevancy/sentences.py`` ("place every red cube inside the green bowl" -> "red block", "green
 bowl"). ``fallback="sentence"`` instead uses the whole sentence as both phrases (the escape hatch
@@ -24,6 +24,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from ..errors import InputError
 from ..perception.instructions import TEMPLATES
 from .sentences import SentenceError, noun_phrase, parse_sentence
 
@@ -65,19 +66,19 @@ def parse_instruction(instruction: str, task: str | None = None, fallback: str =
 
     task: restrict matching to this task's template, by registry name with or without its variant
     ("put-block-in-bowl" or "put-block-in-bowl-seen-colors"; None: try every template in order).
-    fallback: what happens when no template matches. "error" raises ValueError; "free-form" reads
-    the sentence with ``sentences.parse_sentence`` (task "free-form"; its ``SentenceError``, a
-    ValueError, lists the accepted forms); "sentence" returns the whole (normalised) sentence as
+    fallback: what happens when no template matches. "error" raises InputError; "free-form" reads
+    the sentence with ``sentences.parse_sentence`` (task "free-form"; its ``SentenceError``, an
+    InputError, lists the accepted forms); "sentence" returns the whole (normalised) sentence as
     both phrases.
     """
     if not isinstance(instruction, str) or not instruction.strip():
-        raise ValueError("empty instruction: give a sentence such as 'put the red blocks in a blue bowl'")
+        raise InputError("empty instruction: give a sentence such as 'put the red blocks in a blue bowl'")
     if fallback not in ("error", "free-form", "sentence"):
-        raise ValueError(f"fallback must be 'error', 'free-form' or 'sentence', got {fallback!r}")
+        raise InputError(f"fallback must be 'error', 'free-form' or 'sentence', got {fallback!r}")
     text = normalise_instruction(instruction)
     candidates = [(t, rx) for t, rx in _COMPILED if task is None or task == t.task or task.startswith(t.task + "-")]
     if task is not None and not candidates:
-        raise ValueError(f"no instruction template for task {task!r}; known: {[t.task for t in TEMPLATES]}")
+        raise InputError(f"no instruction template for task {task!r}; known: {[t.task for t in TEMPLATES]}")
     for template, rx in candidates:
         match = rx.match(text)
         if match:
@@ -96,4 +97,4 @@ def parse_instruction(instruction: str, task: str | None = None, fallback: str =
     if fallback == "sentence":
         return Goals(text, text, "free-form", text)
     forms = expected_forms() if task is None else f"  {task}: {candidates[0][0].form!r}"
-    raise ValueError(f"cannot parse instruction {instruction!r}; expected one of these forms:\n{forms}")
+    raise InputError(f"cannot parse instruction {instruction!r}; expected one of these forms:\n{forms}")

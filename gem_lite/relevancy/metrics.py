@@ -21,8 +21,9 @@ from typing import Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from .extractor import RelevancyExtractor, RelevancyMaps
-from .language import Goals
+from .language import Goals, parse_instruction
 from .textual import encode_phrases
 from .visual import CropDatabase, fuse_relevancy, query_crop
 
@@ -54,20 +55,32 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies) ->
     return (int(u), int(v)), bool(np.isin(label, bodies).any())
 
 
+def scene_targets(info: dict, pick: str, place: str) -> dict:
+    """Ground-truth bodies per role, for the phrases asked about: the env's ``pick_bodies`` /
+    ``place_bodies`` name the objects of the scene's own instruction, so a role whose phrase differs
+    from that instruction's has no known target (None) and is not scored."""
+    own = parse_instruction(info["instruction"])
+    return {"pick": info["pick_bodies"] if pick == own.pick else None,
+            "place": info["place_bodies"] if place == own.place else None}
+
+
 def score_maps(maps: RelevancyMaps, obs, info: dict) -> dict:
-    """Per map (textual / visual / fused, pick / place): its argmax pixel and whether it is on target."""
+    """Per map (textual / visual / fused, pick / place): its argmax pixel and whether it is on target
+    (``on_target`` None where the phrase is not the scene's own, see ``scene_targets``)."""
     seg = obs.top_down.segmentation
+    targets = scene_targets(info, maps.pick.phrase, maps.place.phrase)
     out = {}
-    for role, pm, bodies in (("pick", maps.pick, info["pick_bodies"]), ("place", maps.place, info["place_bodies"])):
-        entry = {"phrase": pm.phrase, "target_bodies": [int(b) for b in bodies],
+    for role, pm in (("pick", maps.pick), ("place", maps.place)):
+        bodies = targets[role]
+        entry = {"phrase": pm.phrase, "target_bodies": None if bodies is None else [int(b) for b in bodies],
                  "retrieved": None if pm.retrieval is None else asdict(pm.retrieval)}
         for kind in ("textual", "visual", "fused"):
             m = getattr(pm, kind)
             if m is None:
                 entry[kind] = None
                 continue
-            pixel, hit = argmax_on_target(m, seg, bodies)
-            entry[kind] = {"argmax": list(pixel), "on_target": hit}
+            pixel, hit = argmax_on_target(m, seg, bodies or [])
+            entry[kind] = {"argmax": list(pixel), "on_target": hit if bodies is not None else None}
         out[role] = entry
     return out
 
@@ -80,7 +93,7 @@ def hit_rates(extractor: RelevancyExtractor, scenes_: Sequence[Scene], kind: str
     override the extractor's config (both settings share the cached patch embeddings).
     """
     if kind not in ("textual", "visual", "fused"):
-        raise ValueError(f"kind must be 'textual', 'visual' or 'fused', got {kind!r}")
+        raise InputError(f"kind must be 'textual', 'visual' or 'fused', got {kind!r}")
     hits = []
     for s in scenes_:
         row = []
@@ -89,7 +102,7 @@ def hit_rates(extractor: RelevancyExtractor, scenes_: Sequence[Scene], kind: str
             row.append(False if m is None else argmax_on_target(m, s.obs.top_down.segmentation, bodies)[1])
         hits.append(row)
     if not hits:
-        raise ValueError("no scenes given")
+        raise InputError("no scenes given")
     rates = np.mean(hits, axis=0)
     return float(rates[0]), float(rates[1])
 
@@ -145,7 +158,7 @@ def best_matches(database: CropDatabase, backend, queries: Sequence[str], thresh
     """For each query phrase, the database key (K_crop row) closest to E_l and whether
     ``query_crop`` retrieves it at ``threshold``. Unknown words are not warned about here."""
     if len(database) == 0:
-        raise ValueError("the crop database is empty; build it from demonstrations first")
+        raise InputError("the crop database is empty; build it from demonstrations first")
     embeddings = encode_phrases(backend, list(queries), warn_unknown=False)  # (Q, D)
     out = []
     for query, e in zip(queries, embeddings):
@@ -157,4 +170,4 @@ def best_matches(database: CropDatabase, backend, queries: Sequence[str], thresh
 
 
 __all__ = ["Match", "Scene", "SweepResult", "argmax_on_target", "best_matches", "hit_rates", "ratio_sweep",
-           "score_maps"]
+           "scene_targets", "score_maps"]

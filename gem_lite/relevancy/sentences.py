@@ -23,6 +23,8 @@ from __future__ import annotations
 import difflib
 import re
 
+from ..errors import InputError
+
 VERBS = ("put", "place", "move", "drop", "set", "pack", "stack", "push", "bring", "carry", "transfer",
          "take", "lay", "slide", "insert", "load", "position", "get")
 """Verbs that start a one-clause instruction (VERB PICK PREP PLACE)."""
@@ -69,7 +71,7 @@ _NOT_AN_OBJECT = {"it", "them", "this", "that", "these", "those", "there", "here
                   "anywhere", "nowhere", "pls", "please", "over", "now"}
 
 
-class SentenceError(ValueError):
+class SentenceError(InputError):
     """A sentence this grammar cannot read; the message lists the accepted forms."""
 
 

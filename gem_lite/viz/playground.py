@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from ..errors import GemLiteError, InputError, StateError
 from ..perception.geometry import quat_to_yaw, yaw_to_quat
 from ..relevancy.language import parse_instruction
 from ..relevancy.sentences import names
@@ -97,7 +98,7 @@ class Playground:
         self.turned: int | None = None  # the body "turn object" last turned
         self.outcome: TypedOutcome | None = None  # of the last action, for the typed phrases
         if not self.set_task_seed(task, seed, split):
-            raise ValueError(self.error)
+            raise InputError(self.error)
 
     # ----- callbacks -------------------------------------------------------------------------
     def set_task_seed(self, task: str, seed: int, split: str | None = None) -> bool:
@@ -106,12 +107,18 @@ class Playground:
             split_ = split or self.split
             make_task(task)
             self.agent.check_task(task)
-            seed_everything(int(seed))
-            obs, info = self.env.reset(task, int(seed), split_)
+            before = self.env.task
+            try:  # env.reset checks split and seed before it changes anything
+                seed_everything(int(seed))
+                obs, info = self.env.reset(task, seed, split_)
+            except Exception:
+                if self.obs is not None and self.env.task is not before:  # half-built: the previous scene, anew
+                    self.obs, self.info = self.env.reset(self.task, self.seed, self.split)
+                    self._scene_reset()
+                raise
             self.task, self.seed, self.split = task, int(seed), split_
-            self.obs, self.info, self.last_step, self.angle_deg = obs, info, None, 0.0
-            self.turned, self.outcome = None, None
-            self._rest = {b: (self._position(b), self._yaw(b)) for b in self.env.movable}
+            self.obs, self.info = obs, info
+            self._scene_reset()
             goals = parse_instruction(info["instruction"], task)
             self.pick_phrase, self.place_phrase = goals.pick, goals.place
             self._recompute(scene=True)
@@ -122,7 +129,7 @@ class Playground:
         def apply():
             for role, phrase in (("pick", pick), ("place", place)):
                 if not isinstance(phrase, str) or not phrase.strip():
-                    raise ValueError(f"the {role} phrase is empty: name an object, e.g. "
+                    raise InputError(f"the {role} phrase is empty: name an object, e.g. "
                                      f"'{'red block' if role == 'pick' else 'blue bowl'}'")
             self.pick_phrase, self.place_phrase = " ".join(pick.split()), " ".join(place.split())
             self._recompute()
@@ -131,20 +138,20 @@ class Playground:
     def set_instruction(self, instruction: str) -> bool:
         """Parse a whole instruction into the two phrases, then ``set_phrases``: the task's template
         or a free-form sentence ("place every red cube inside the green bowl", ``relevancy/sentences.py``)."""
-        try:
-            goals = parse_instruction(instruction, self.task, fallback="free-form")
-        except ValueError as err:
-            self.error = str(err)
+        goals = []
+        if not self._guard(lambda: goals.append(parse_instruction(instruction, self.task, fallback="free-form"))):
             return False
-        return self.set_phrases(goals.pick, goals.place)
+        return self.set_phrases(goals[0].pick, goals[0].place)
 
     def rotate_object(self, degrees: float) -> bool:
         """Turn the picked object to ``degrees`` about world z relative to its pose at reset (in
         place, no physics step), re-render the cameras and recompute maps and action."""
         def apply():
+            if not np.isfinite(float(degrees)):
+                raise InputError(f"the angle must be a finite number of degrees, got {degrees!r}")
             if self.last_step is not None:
-                raise RuntimeError("the scene has changed since the reset (an action ran); "
-                                   "choose a task and seed again to rotate the object")
+                raise StateError("the scene has changed since the reset (an action ran); "
+                                 "choose a task and seed again to rotate the object")
             body = self.selected_object()
             if self.turned is not None and self.turned != body:  # one object turned at a time
                 self._pose(self.turned, 0.0)
@@ -158,7 +165,7 @@ class Playground:
         """Execute the current argmax action; the replay of the motion becomes ``scene_html``."""
         def apply():
             if self.env.done:
-                raise RuntimeError("this episode is over; choose a task and seed to start a new one")
+                raise StateError("this episode is over; choose a task and seed to start a new one")
             before = {b: self._position(b) for b in self._named(self.pick_phrase)}
             recorder = MeshcatRecorder(self.env.client, fps=self.env.config.hz / self.env.config.frame_every)
             recorder.capture()
@@ -206,7 +213,7 @@ class Playground:
         under = int(self.obs.top_down.segmentation[u, v])
         if named:
             return under if under in named else named[0]
-        raise ValueError(f"no movable object in this scene is a '{self.pick_phrase}': name one of "
+        raise InputError(f"no movable object in this scene is a '{self.pick_phrase}': name one of "
                          f"{sorted(set(self.env.labels[b] for b in self._rest if b in self.env.labels))}")
 
     def close(self) -> None:
@@ -221,10 +228,15 @@ class Playground:
             warnings.simplefilter("always")
             try:
                 fn()
-            except (ValueError, RuntimeError, KeyError, IndexError) as err:
+            except GemLiteError as err:  # anything else is a bug: it raises
                 self.error = f"{type(err).__name__}: {err}"
         self.notes = list(dict.fromkeys(str(w.message) for w in caught))  # each warning once
         return self.error is None
+
+    def _scene_reset(self) -> None:
+        """After an env reset: no step taken, nothing turned, every movable body's rest pose."""
+        self.last_step, self.angle_deg, self.turned, self.outcome = None, 0.0, None, None
+        self._rest = {b: (self._position(b), self._yaw(b)) for b in self.env.movable}
 
     def _named(self, phrase: str) -> list[int]:
         """Bodies of the scene the phrase names, by their labels (ids ascending)."""

@@ -9,7 +9,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ...relevancy.metrics import argmax_on_target
+from ...errors import InputError
+from ...relevancy.metrics import argmax_on_target, scene_targets
 from .style import (HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, TOP_DOWN_ORIGIN, _clean, _numpy, _plt,
                     show_top_down)
 
@@ -162,7 +163,7 @@ def plot_crop_gallery(crops: np.ndarray, titles: Sequence[str], ncols: int = 8, 
     plt = _plt()
     n = min(len(crops), max_crops)
     if n == 0:
-        raise ValueError("no crops to draw: the database is empty")
+        raise InputError("no crops to draw: the database is empty")
     ncols = min(ncols, n)
     nrows = -(-n // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(1.6 * ncols, 1.9 * nrows), squeeze=False)
@@ -227,8 +228,9 @@ def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
         ax.set_title(view.camera.name)
     show_top_down(axes[0, 3], obs.top_down.colormap)
     axes[0, 3].set_title("top-down colormap")
-    for row, (pm, bodies) in zip(axes[1:], ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"]))):
-        target = np.isin(seg, list(bodies))
+    targets = scene_targets(info, maps.pick.phrase, maps.place.phrase)
+    for row, pm, bodies in zip(axes[1:], (maps.pick, maps.place), (targets["pick"], targets["place"])):
+        target = np.isin(seg, list(bodies or []))
         panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
         show_top_down(row[0], obs.top_down.colormap)
         row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
@@ -240,7 +242,11 @@ def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
                 continue
             show_top_down(ax, m, vmin=0, vmax=1, cmap="viridis")
             ax.contour(target, levels=[0.5], colors="white", linewidths=1)
-            (u, v), hit = argmax_on_target(m, seg, bodies)
+            (u, v), hit = argmax_on_target(m, seg, bodies or [])
+            if bodies is None:  # another phrase than the scene's: no ground truth to score against
+                ax.plot(v, u, "x", color=NEUTRAL_COLOUR, ms=12, mew=3)
+                ax.set_title(f"{name}: not scored")
+                continue
             ax.plot(v, u, "x", color="lime" if hit else "red", ms=12, mew=3)
             ax.set_title(f"{name}: {'on' if hit else 'off'} target")
     for ax in axes.flat:

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...errors import InputError
+
 TARGET_COLOUR = "white"
 HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR = "lime", "red", "white"
 
@@ -53,7 +55,7 @@ def to_rgb(features, lim: float | None = None) -> np.ndarray:
     scaled by one limit (default: their largest magnitude) so that zero is mid-grey in all three."""
     f = _numpy(features).astype(np.float64)
     if f.ndim != 3:
-        raise ValueError(f"expected (C, H, W) features, got shape {f.shape}")
+        raise InputError(f"expected (C, H, W) features, got shape {f.shape}")
     f = f[[i % f.shape[0] for i in range(3)]]
     lim = max(float(np.abs(f).max()) if lim is None else float(lim), 1e-12)
     return np.clip(0.5 + 0.5 * f / lim, 0.0, 1.0).transpose(1, 2, 0)
