@@ -162,3 +162,72 @@ def test_steerable_kernel_ablation_fails_the_check():
     # "w.o Steerable Kernel": all bins equal; the relative errors stay small, contrast collapses.
     report = check_equivariance(pick_model(1, 15, ablation=Ablation(no_steerable_kernel=True)), n_trials=10)
     assert report.angular_contrast < 1e-6 and not report.passed()
+
+
+# ---- Eq. 5, pick side, for the whole place module (networks included, untrained) ------------------
+def toy_observation(rng, pick, shape=(320, 160)) -> torch.Tensor:
+    """(1, 4, H, W) RGB-D: grey floor, eight random boxes, and a chiral L-shaped object on the pick pixel."""
+    H, W = shape
+    x = torch.zeros(1, 4, H, W)
+    x[:, :3] = 0.3
+    for _ in range(8):
+        u, v = rng.integers(0, H - 12), rng.integers(0, W - 12)
+        a, b = rng.integers(6, 14, 2)
+        x[0, :3, u:u + a, v:v + b] = torch.from_numpy(rng.uniform(0, 1, (3, 1, 1))).float()
+        x[0, 3, u:u + a, v:v + b] = float(rng.uniform(0.01, 0.05))
+    u, v = pick
+    x[0, :3, u - 6:u + 7, v - 3:v + 4] = torch.tensor([0.9, 0.1, 0.1])[:, None, None]
+    x[0, 3, u - 6:u + 7, v - 3:v + 4] = 0.04
+    x[0, :3, u + 3:u + 7, v + 3:v + 9] = torch.tensor([0.1, 0.1, 0.9])[:, None, None]
+    x[0, 3, u + 3:u + 7, v + 3:v + 9] = 0.02
+    return x
+
+
+def old_kernel(self, rgbd, text, pick_uv):
+    """The previous design: the query UNet on the whole scene, then a rotated crop of its features."""
+    from gem_lite.models.core import feature_pixel
+    from gem_lite.models.place import crop_rotation_stack
+    c = self.config
+    return crop_rotation_stack(self.query_net(rgbd, text), feature_pixel(pick_uv.long(), c.map_stride),
+                               c.crop_size, c.n_rotations)
+
+
+def pick_side_module_error(model: PlaceModule, seed: int, pick=(50, 80)) -> tuple[float, float]:
+    """(logits error far from the pick, kernel error) when the RGB-D window about the pick turns 90 deg.
+
+    Expected: the place logits and the kernel stack roll by -n/4 (new bin i = old bin i + n/4). The logits are compared
+    on native rows >= 80 (action rows >= 160), over 100 px from the pick: outside what the key
+    UNet and the correlation can see of the window, so the key there is unchanged.
+    """
+    rng = np.random.default_rng(seed)
+    torch.manual_seed(seed)
+    rgbd = toy_observation(rng, pick)
+    text = F.normalize(torch.randn(1, model.config.text_dim), dim=-1)
+    relevancy = torch.rand(1, 320, 160)
+    u, v = pick
+    h = model.window_px // 2
+    turned = rgbd.clone()
+    turned[..., u - h:u + h + 1, v - h:v + h + 1] = rotation.rot90(rgbd[..., u - h:u + h + 1, v - h:v + h + 1], 1)
+    uv, q = torch.tensor([pick]), model.config.n_rotations // 4
+    with torch.no_grad():
+        A0, A1 = (model.logits(x, text, relevancy, uv)[..., 80:, :] for x in (rgbd, turned))
+        K0, K1 = (model.kernel(x, text, uv) for x in (rgbd, turned))
+    expect = torch.roll(A0, -q, 1)
+    kernel_error = float((K1 - torch.roll(K0, -q, 1)).norm() / K0.norm())
+    return float((A1 - expect).norm() / expect.norm()), kernel_error
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_place_module_pick_side_exact_quarter_turn(seed):
+    torch.manual_seed(seed)
+    model = PlaceModule(PlaceConfig())  # the default (trained) configuration, untrained weights
+    logits_error, kernel_error = pick_side_module_error(model, seed)
+    assert logits_error < 1e-4 and kernel_error < 1e-4
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_place_module_check_rejects_crop_after_network(monkeypatch, seed):
+    monkeypatch.setattr(PlaceModule, "kernel", old_kernel)
+    torch.manual_seed(seed)
+    logits_error, kernel_error = pick_side_module_error(PlaceModule(PlaceConfig()), seed)
+    assert logits_error > 5e-4 and kernel_error > 1e-3  # >= 5x the thresholds of the same measures

@@ -1,20 +1,31 @@
-"""f_place, GEM's place module (Sec. III-B): key features correlated with a rotated crop at the pick.
+"""f_place, GEM's place module (Sec. III-B): key features correlated with an image-crop-conditioned kernel.
 
-    key   = UNet_key(rgbd, text) * R^place                   (B, C, h, w)
-    query = UNet_query(rgbd, text)                           (B, C, h, w), the second feature map
-    kernel= crop of query around the pick pixel, rotated n times   (B, n, C, k, k)
-    logits[b, i, p] = sum_x <key[b](p + x), kernel[b, i](x)>  (B, n, h, w), ``logits``: the training map
-    forward = logits upsampled to (B, n, H, W)                for inference
+    key    = UNet_key(rgbd, text) * R^place                          (B, C, h, w)
+    window = the P x P RGB-D crop centred on the pick pixel           (B, 4, P, P), P = s (k + 2e) - s + 1
+    psi    = mean_q rot90^-q UNet_query(rot90^q window, text)         (B, C, k + 2e, k + 2e), C4-averaged
+    kernel = psi rotated n times, centre-cropped to k, soft disk      (B, n, C, k, k)
+    logits[b, i, p] = sum_x <key[b](p + x), kernel[b, i](x)>          (B, n, h, w), ``logits``: the training map
+    forward = logits upsampled to (B, n, H, W)                        for inference
 
 argmax gives (u, v, delta theta): the place pixel and the *relative* yaw delta = 2 pi i / n applied
 to the held object (place yaw = pick yaw + delta, ``gem_lite.models.actions``).
 
-Bi-equivariance (Eq. 5): moving the placement by g1 moves the place pixel by g1 and adds theta(g1)
-to delta; rotating the picked object by g2 subtracts theta(g2) from delta (the kernel stack rolls
-by +theta(g2), so the matching bin moves by -theta(g2)). Exact for 90 degrees, approximate else.
+The query network sees only the window (crop before the network, as the paper's image-crop-
+conditioned kernel and Transporter's query), and its output is averaged over the four quarter
+turns of the window, so psi(rot90 window) = rot90 psi(window) exactly. The query sees no relevancy:
+GEM gates only the key with R^place (Fig. 3), and the picked object is the crop itself.
 
-Crop: a crop larger than k (about k sqrt 2) is rotated and then centre-cropped to k, so the
-corners of every rotated kernel hold real neighbourhood content, then the soft disk mask.
+Measured (``tests/test_equivariance.py``):
+* pick side of Eq. 5 for the whole module on untrained weights: turning the RGB-D window about the
+  pick by 90 degrees rolls the place logits by exactly -n/4 bins wherever the key network cannot
+  see the window (relative error < 1e-4); the old design (crop of a whole-scene query map) fails it.
+* the head (key map, kernel stack, correlation) on given feature maps: exact for 90 degrees on both
+  sides, argmax within 1.5 px and 1 bin at 30 degrees (``check_place_equivariance``).
+The place side of the whole module (moving the placement) is exact only for translations: the key
+UNet is a plain CNN (as in the paper).
+
+Crop: psi is computed on a window larger than k (by e = ceil(0.21 k) + 2 cells) and each rotated
+copy is centre-cropped to k, so the corners of every rotated kernel hold real content.
 """
 from __future__ import annotations
 
@@ -44,7 +55,9 @@ class PlaceConfig(ConfigBase):
     feature_channels: int = 4
     """C of the key and query features. The place correlation is the costliest op, linear in C."""
     unet_widths: tuple[int, ...] = (8, 16, 32)
-    """Channels per level of both UNets, finest first."""
+    """Channels per level of both UNets, finest first. The query UNet runs on 4 turns of a 41 x 41
+    window per sample: a GEM training step at batch 8 (``benchmarks/bench_models.py``, 1 thread)
+    took 0.38 CPU-s, against 0.47 with the old whole-scene query UNet, same machine and load."""
     text_channels: int = 16
     """Width of the projected text at each UNet bottleneck."""
     map_stride: int = 2
@@ -57,31 +70,65 @@ class PlaceConfig(ConfigBase):
     """Table III switches; this module reads no_relevancy (the kernel switches are pick-only)."""
 
 
+def crop_margin(k: int) -> int:
+    """e: extra cells on each side so the corners of a rotated k window stay inside the big disk."""
+    return math.ceil((math.sqrt(2) - 1) / 2 * k) + 2
+
+
+def crop_windows(x: torch.Tensor, centres: torch.Tensor, size: int) -> torch.Tensor:
+    """(B, C, size, size) windows of ``x`` (B, C, h, w) centred on the (B, 2) int cells (row, col); zeros outside."""
+    B, C, h, w = x.shape
+    if centres.shape != (B, 2) or (centres < 0).any() or (centres[:, 0] >= h).any() or (centres[:, 1] >= w).any():
+        raise ValueError(f"centres must be (B={B}, 2) cells inside {(h, w)}, got {centres.tolist()}")
+    padded = F.pad(x, (size // 2,) * 4)  # zeros beyond the workspace
+    return torch.stack([padded[b, :, u:u + size, v:v + size] for b, (u, v) in enumerate(centres.tolist())])
+
+
+def steer_window(window: torch.Tensor, k: int, n: int, mode: str = "bicubic") -> torch.Tensor:
+    """(B, C, k + 2e, k + 2e) window -> (B, n, C, k, k): bin i = the window rotated by 2 pi i / n,
+    centre-cropped to k, times the soft disk (bin i + n/4 = rot90 of bin i, exactly)."""
+    extra = crop_margin(k)
+    if window.shape[-1] != k + 2 * extra or window.shape[-2] != k + 2 * extra:
+        raise ValueError(f"window must be {k + 2 * extra} cells square for k = {k}, got {tuple(window.shape[-2:])}")
+    stack = rotation.rotation_stack(window, n, mode=mode)  # (B, n, C, big, big)
+    stack = stack[..., extra:extra + k, extra:extra + k]  # (B, n, C, k, k)
+    return stack * soft_disk_mask(k, device=window.device, dtype=window.dtype)
+
+
 def crop_rotation_stack(query: torch.Tensor, centres: torch.Tensor, k: int, n: int,
                         mode: str = "bicubic") -> torch.Tensor:
-    """Rotated crops of ``query`` around each sample's pivot cell.
+    """Rotated crops of a feature map ``query`` around each sample's pivot cell.
 
     | Symbol  | Shape           | Description                                          |
     |---------|-----------------|------------------------------------------------------|
-    | query   | (B, C, h, w)    | query feature map                                     |
-    | centres | (B, 2) int      | pivot cells (row, col) on the feature grid            |
+    | query   | (B, C, h, w)    | feature (or image) map                               |
+    | centres | (B, 2) int      | pivot cells (row, col) on that grid                  |
     | return  | (B, n, C, k, k) | bin i = the neighbourhood of the pivot rotated by 2 pi i / n |
     """
-    B, C, h, w = query.shape
     check_kernel_size(k)
-    if centres.shape != (B, 2) or (centres < 0).any() or (centres[:, 0] >= h).any() or (centres[:, 1] >= w).any():
-        raise ValueError(f"centres must be (B={B}, 2) feature cells inside {(h, w)}, got {centres.tolist()}")
-    extra = math.ceil((math.sqrt(2) - 1) / 2 * k) + 2  # corners of the k window stay inside the big disk
-    big = k + 2 * extra
-    padded = F.pad(query, (big // 2,) * 4)  # zeros beyond the workspace
-    crops = torch.stack([padded[b, :, u:u + big, v:v + big] for b, (u, v) in enumerate(centres.tolist())])
-    stack = rotation.rotation_stack(crops, n, mode=mode)  # (B, n, C, big, big)
-    stack = stack[..., extra:extra + k, extra:extra + k]  # (B, n, C, k, k)
-    return stack * soft_disk_mask(k, device=query.device, dtype=query.dtype)
+    return steer_window(crop_windows(query, centres, k + 2 * crop_margin(k)), k, n, mode)
+
+
+def c4_average(net, window: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+    """mean over q of rot90^-q net(rot90^q window, text): exactly C4-equivariant for any square net.
+
+    | Symbol | Shape        | Description                       |
+    |--------|--------------|-----------------------------------|
+    | window | (B, 4, P, P) | RGB-D windows                     |
+    | text   | (B, D)       | sentence embeddings               |
+    | return | (B, C, m, m) | net output averaged over the four quarter turns |
+    """
+    B = window.shape[0]
+    turned = torch.cat([rotation.rot90(window, q) for q in range(4)])  # (4B, 4, P, P), block q = turn q
+    out = net(turned, text.repeat(4, 1))  # (4B, C, m, m)
+    return sum(rotation.rot90(out[q * B:(q + 1) * B], -q) for q in range(4)) / 4
 
 
 class PlaceModule(nn.Module):
-    """f_place(o, l, R^place, pick pixel) -> (B, n, H, W) place logits."""
+    """f_place(o, l, R^place, pick pixel) -> (B, n, H, W) place logits.
+
+    ``key_net`` sees the whole top-down RGB-D and the text; ``query_net`` only the pick window.
+    """
 
     def __init__(self, config: PlaceConfig | None = None):
         super().__init__()
@@ -106,17 +153,27 @@ class PlaceModule(nn.Module):
         key = self.key_net(rgbd, text)  # (B, C, H/s, W/s)
         return gate_by_relevancy(key, relevancy, c.map_stride, c.ablation.multiplies_relevancy, "R^place")
 
-    def kernel(self, rgbd: torch.Tensor, text: torch.Tensor, pick_uv: torch.Tensor) -> torch.Tensor:
-        """(B, n, C, k, k) rotated crops of UNet_query(o, l) around the pick pixels (B, 2) (row, col).
+    @property
+    def window_px(self) -> int:
+        """P, side of the RGB-D window the query network sees (odd): s (k + 2e) - s + 1 action pixels,
+        so the stride-s stem maps it to k + 2e cells whose centre cell sits on the pick pixel."""
+        c = self.config
+        return c.map_stride * (c.crop_size + 2 * crop_margin(c.crop_size)) - c.map_stride + 1
 
-        The pick pixel is on the action grid; the crop is centred on the feature cell holding it
-        (so at map_stride 2 the pivot is up to one action pixel off).
+    def kernel(self, rgbd: torch.Tensor, text: torch.Tensor, pick_uv: torch.Tensor) -> torch.Tensor:
+        """(B, n, C, k, k): psi of the RGB-D window around the pick pixels (B, 2) (row, col), steered.
+
+        The window is centred on the pick pixel itself; the key's cell holding that pixel is its
+        pivot, so at map_stride 2 kernel and key centres are up to one action pixel apart.
         """
-        check_inputs(rgbd, text, None, self.config.text_dim, self.query_net.downsampling)
-        return self.kernel_from_query(self.query_net(rgbd, text), pick_uv)
+        c = self.config
+        check_inputs(rgbd, text, None, c.text_dim, self.query_net.downsampling)
+        window = crop_windows(rgbd, pick_uv.long(), self.window_px)  # (B, 4, P, P)
+        return steer_window(c4_average(self.query_net, window, text), c.crop_size, c.n_rotations, c.interpolation)
 
     def kernel_from_query(self, query: torch.Tensor, pick_uv: torch.Tensor) -> torch.Tensor:
-        """The crop-and-rotate half of ``kernel`` on a given (B, C, h, w) query map (for checks)."""
+        """The steering half of ``kernel`` on a given (B, C, h, w) query feature map: crop the window
+        around the pick cell and rotate it (for head checks on synthetic features)."""
         c = self.config
         return crop_rotation_stack(query, feature_pixel(pick_uv.long(), c.map_stride), c.crop_size,
                                    c.n_rotations, c.interpolation)
