@@ -18,7 +18,8 @@ npz arrays (T = number of steps + 1 observations, V views):
 | view_segmentation | (T, V, H, W) | int32 | body ids |
 
 JSON: format, task, split, seed, instructions (one per step), actions, rewards, total_reward,
-pick_bodies / place_bodies per step, cameras, grid, gem_lite version.
+pick_bodies / place_bodies per step, pick_symmetries per step (rad, one per pick body,
+``Goal.pick_symmetries``), cameras, grid, gem_lite version.
 """
 from __future__ import annotations
 
@@ -95,6 +96,7 @@ def save_episode(folder: Path, seed: int, task: str, split: str, observations: l
         "actions": [a.to_dict() for a in actions], "rewards": [float(r) for r in rewards],
         "total_reward": float(sum(rewards)),
         "pick_bodies": [i["pick_bodies"] for i in infos[:-1]], "place_bodies": [i["place_bodies"] for i in infos[:-1]],
+        "pick_symmetries": [i["pick_symmetries"] for i in infos[:-1]],
         "cameras": [asdict(v.camera) for v in observations[0].views],
         "grid": {"bounds": [list(b) for b in grid.bounds], "pixel_size": grid.pixel_size},
     }

@@ -150,6 +150,7 @@ class Environment:
             "max_steps": self.task.max_steps, "instruction": self.task.instruction,
             "total_reward": self.task.total_reward,
             "pick_bodies": list(goal.objects) if goal else [],
+            "pick_symmetries": [goal.pick_symmetry(i) for i in range(len(goal.objects))] if goal else [],
             "place_bodies": list(goal.target_bodies) if goal else [],
             "objects": poses, "failure": self.failure, "settled": self.settled,
         }

@@ -3,9 +3,14 @@
 Benchmark rules: take the first goal; unless ``replace``, objects already at a target (and those
 targets) are set aside; visit the remaining objects farthest-from-target first and pick the first
 one visible in the oracle's top-down segmentation. Pick at a pixel drawn uniformly from the
-object's visible mask, at the height of the oracle heightmap there, tool yaw 0. Place so that the
-object lands exactly on its nearest allowed target with the grasp offset preserved:
+object's visible mask, at the height of the oracle heightmap there. Place so that the object lands
+exactly on its nearest allowed target with the grasp offset preserved:
 place = target * (object^-1 * pick), with the object's orientation reduced to yaw.
+
+Pick yaw (not the benchmark's, whose oracle always uses tool yaw 0): the object's yaw reduced
+modulo its shape symmetry (``Goal.pick_symmetries``, ``grasp_yaw``), so that the pick angle label
+says how the object lies (Eq. 4) instead of nothing. The object still turns by target yaw - object
+yaw, so it lands exactly where the yaw-0 oracle put it.
 
 A task whose actions these rules do not fit defines its own ``oracle_action(env, rng)``, which is
 used instead (separating-piles: pushes, not picks).
@@ -70,8 +75,9 @@ def oracle_action(env, rng: np.random.Generator | None = None) -> Action:
             continue
         k = int(rng.integers(len(rows)))
         pick_xyz = top.grid.pix_to_xyz(rows[k], cols[k], top.heightmap)
-        return Action(Pose(tuple(pick_xyz), 0.0), _place_pose(pick_xyz, poses[i], goal.targets[nearest[i]],
-                                                               goal.rotations))
+        pick_yaw = grasp_yaw(poses[i][1], goal.pick_symmetry(i))
+        return Action(Pose(tuple(pick_xyz), pick_yaw),
+                      _place_pose(pick_xyz, pick_yaw, poses[i], goal.targets[nearest[i]], goal.rotations))
     raise OracleFailure(f"no object of the goal is visible or unplaced (task {task.full_name}, seed {env.seed})")
 
 
@@ -86,11 +92,20 @@ def _pick_pixels(env, top, body: int, part=None) -> tuple[np.ndarray, np.ndarray
     return rows[keep], cols[keep]
 
 
-def _place_pose(pick_xyz: np.ndarray, obj_pose, target, rotations: bool) -> Pose:
-    """Tool pose that carries the object from ``obj_pose`` (pos, yaw) onto ``target`` (yaw 0 grasp)."""
+def grasp_yaw(object_yaw: float, symmetry: float) -> float:
+    """The tool yaw aligned with an object: its yaw reduced modulo ``symmetry`` into [-s/2, s/2)
+    (the short way for the wrist); 0 for a round object (symmetry 0)."""
+    if symmetry <= 0:
+        return 0.0
+    return float(object_yaw - symmetry * np.floor(object_yaw / symmetry + 0.5))
+
+
+def _place_pose(pick_xyz: np.ndarray, pick_yaw: float, obj_pose, target, rotations: bool) -> Pose:
+    """Tool pose that carries the object from ``obj_pose`` (pos, yaw), held at tool yaw ``pick_yaw``,
+    onto ``target``: the object turns by place yaw - pick yaw = target yaw - object yaw."""
     obj_pos, obj_yaw = obj_pose
     offset = _rot(-obj_yaw) @ (pick_xyz[:2] - obj_pos[:2])  # pick point in the object frame
     place_xy = np.asarray(target.position[:2]) + _rot(target.yaw) @ offset
     place_z = target.position[2] + (pick_xyz[2] - obj_pos[2])
-    yaw = float(wrap_angle(target.yaw - obj_yaw)) if rotations else 0.0
+    yaw = float(wrap_angle(pick_yaw + target.yaw - obj_yaw)) if rotations else pick_yaw
     return Pose((float(place_xy[0]), float(place_xy[1]), float(place_z)), yaw)

@@ -122,6 +122,7 @@ class AssemblingKitsSeq(Task):
             objects=(objects[i],), symmetries=(SYMMETRY[shape_ids[i]],),
             targets=(Target((*holes_xy[i], KIT_SIZE[2]), float(hole_yaws[i])),), matches=np.ones((1, 1), bool),
             instruction=self.template.format(color=colors[i], obj=SHAPE_NAMES[shape_ids[i]], loc=words[i]),
-            target_bodies=(holes[i],), max_reward=1 / N_OBJECTS, rotations=True)
+            target_bodies=(holes[i],), max_reward=1 / N_OBJECTS, rotations=True,
+            pick_symmetries=(SYMMETRY[shape_ids[i]],))
             for i in rng.permutation(N_OBJECTS)]
         self.shape_ids = tuple(int(s) for s in shape_ids)

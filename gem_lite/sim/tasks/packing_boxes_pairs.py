@@ -79,7 +79,8 @@ class PackingBoxesPairs(Task):
         self.goals = [Goal(
             objects=tuple(boxes), symmetries=(0.0,) * n, targets=tuple(slots), matches=np.eye(n, dtype=bool),
             instruction=self.template.format(colors=" and ".join(relevant)), target_bodies=(container,),
-            metric="zone", zone=zone, points=tuple(points))]
+            metric="zone", zone=zone, points=tuple(points),
+            pick_symmetries=(np.pi,) * n)]  # rectangular boxes
         self.max_steps = 20
         self.colors = {"pick": relevant}
 

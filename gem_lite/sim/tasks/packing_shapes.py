@@ -17,7 +17,7 @@ import numpy as np
 
 from ..colors import split_colors
 from ..colors import rgba as color_rgba
-from ..shapes import SHAPE_HEIGHT, SHAPE_NAMES, add_shape, circumradius, split_shapes
+from ..shapes import SHAPE_HEIGHT, SHAPE_NAMES, SYMMETRY, add_shape, circumradius, split_shapes
 from .task import Goal, Task, Zone, spawn_container
 
 ZONE_POINTS = np.zeros((1, 3))
@@ -52,5 +52,6 @@ class PackingShapes(Task):
         self.goals = [Goal(
             objects=(objects[0],), symmetries=(0.0,), targets=(zone.pose,), matches=np.ones((1, 1), bool),
             instruction=self.template.format(obj=SHAPE_NAMES[shape_ids[0]]), target_bodies=(box,),
-            rotations=True, metric="zone", zone=zone, points=(ZONE_POINTS,))]
+            rotations=True, metric="zone", zone=zone, points=(ZONE_POINTS,),
+            pick_symmetries=(SYMMETRY[shape_ids[0]],))]
         self.shape_ids = tuple(int(s) for s in shape_ids)

@@ -75,7 +75,8 @@ class PickObjectPartInBox(Task):
             objects=(mugs[0],), symmetries=(0.0,), targets=(target,), matches=np.ones((1, 1), dtype=bool),
             instruction=self.template.format(colour=colors[0]), target_bodies=(box,), metric="zone",
             zone=Zone(target, tuple(size[:2]), zmax=ZONE_ZMAX),
-            points=(box_points(MUG_HI - MUG_LO) + (MUG_LO + MUG_HI) / 2,), pick_part=HANDLE)]
+            points=(box_points(MUG_HI - MUG_LO) + (MUG_LO + MUG_HI) / 2,), pick_part=HANDLE,
+            pick_symmetries=(2 * np.pi,))]  # a mug has none
         self.max_steps = 2
         self.colors = {"pick": colors[0], "distractors": colors[1:]}
         self.grasp_on_part: bool | None = None

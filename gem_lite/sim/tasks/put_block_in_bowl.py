@@ -60,5 +60,6 @@ class PutBlockInBowl(Task):
             targets=tuple(Target((*xy, 0.0), yaw) for _, xy, yaw in bowls),
             matches=np.ones((n_blocks, n_bowls), dtype=bool),
             instruction=self.template.format(pick=pick_color, place=place_color),
-            target_bodies=tuple(b for b, _, _ in bowls), replace=False, rotations=True)]
+            target_bodies=tuple(b for b, _, _ in bowls), replace=False, rotations=True,
+            pick_symmetries=(np.pi / 2,) * n_blocks)]
         self.colors = {"pick": str(pick_color), "place": str(place_color)}

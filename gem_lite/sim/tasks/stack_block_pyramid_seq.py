@@ -62,6 +62,6 @@ class StackBlockPyramidSeq(Task):
             matches=np.ones((1, 1), dtype=bool),
             instruction=self.template.format(pick=colors[i], place=PLACES[i].format(**names)),
             target_bodies=tuple(blocks[j] for j in SUPPORTS[i]) or (tiles[i],),
-            max_reward=1 / 6) for i, slot in enumerate(SLOTS)]
+            max_reward=1 / 6, pick_symmetries=(np.pi / 2,)) for i, slot in enumerate(SLOTS)]
         self.max_steps = 12
         self.colors = {"blocks": colors}

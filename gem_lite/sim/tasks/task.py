@@ -112,6 +112,10 @@ class Goal:
     metric: "pose" (objects at targets) or "zone" (sample ``points`` inside ``zone``; the targets
     and matches then only guide the oracle). points: per object, (K, 3) in the object frame.
     pick_part: where on each object the oracle must pick (None: anywhere on its visible mask).
+    pick_symmetries: per object, the rotational symmetry of its shape in rad, for the pick yaw:
+    the oracle picks with the tool yaw equal to the object's yaw reduced modulo it (0 = round, any
+    yaw fits, so yaw 0; 2 pi = asymmetric). Unlike ``symmetries`` (what the reward ignores), this is
+    the shape's own; empty = every object round (tool yaw 0, the benchmark's oracle).
     """
 
     objects: tuple[int, ...]
@@ -127,6 +131,7 @@ class Goal:
     zone: Zone | None = None
     points: tuple[np.ndarray, ...] = ()
     pick_part: Part | None = None
+    pick_symmetries: tuple[float, ...] = ()
 
     def __post_init__(self):
         if self.matches.shape != (len(self.objects), len(self.targets)):
@@ -136,6 +141,13 @@ class Goal:
             raise ValueError(f"unknown goal metric {self.metric!r}; supported: 'pose', 'zone'")
         if self.metric == "zone" and (self.zone is None or len(self.points) != len(self.objects)):
             raise ValueError("a zone goal needs zone=Zone(...) and one (K, 3) points array per object")
+        if self.pick_symmetries and len(self.pick_symmetries) != len(self.objects):
+            raise ValueError(f"pick_symmetries must give one symmetry per object ({len(self.objects)}), "
+                             f"got {len(self.pick_symmetries)}")
+
+    def pick_symmetry(self, i: int) -> float:
+        """Object i's shape symmetry for the pick yaw (rad; 0 = round)."""
+        return float(self.pick_symmetries[i]) if self.pick_symmetries else 0.0
 
 
 @dataclass
