@@ -231,3 +231,48 @@ def test_place_module_check_rejects_crop_after_network(monkeypatch, seed):
     torch.manual_seed(seed)
     logits_error, kernel_error = pick_side_module_error(PlaceModule(PlaceConfig()), seed)
     assert logits_error > 5e-4 and kernel_error > 1e-3  # >= 5x the thresholds of the same measures
+
+
+# ---- Eq. 4 on a re-rendered scene: only the picked object turns ----------------------------------
+def centred_features(top) -> torch.Tensor:
+    """(1, 4, H, W) RGB-D minus the floor (per-channel median), heights in dm like the colours."""
+    x = torch.from_numpy(top.rgbd()).permute(2, 0, 1).float()
+    x[3] *= 10
+    return (x - x.flatten(1).median(1).values[:, None, None])[None]
+
+
+@pytest.mark.parametrize("seed", [10001, 10005])
+def test_turning_only_the_picked_mug_rolls_the_exact_pick_head_and_the_oracle_label(env, seed):
+    """The exact head: a steerable kernel made of the mug's own template, correlated with features
+    that are rotation-equivariant by construction (the centred RGB-D), gated by a perfect R^pick
+    (a disk about the mug, which turning the mug leaves unchanged). The scene is re-rendered with
+    only the mug turned by q quarter turns about its origin."""
+    import pybullet as p
+
+    from gem_lite.perception.geometry import yaw_to_bin, yaw_to_quat
+    from gem_lite.sim.oracle import oracle_action
+    from gem_lite.sim.tasks.pick_object_part_in_box import MUG_SPAWN_RADIUS
+
+    n, k = 16, 41
+    model = PickModule(PickConfig(n_rotations=n, kernel_size=k, feature_channels=4, map_stride=1, unet_widths=(8, 8)))
+    env.reset("pick-object-part-in-box-seen-colors", seed, "test")
+    mug = env.task.goals[0].objects[0]
+    pos, quat = p.getBasePositionAndOrientation(mug, physicsClientId=env.client)
+    yaw = p.getEulerFromQuaternion(quat)[2]
+    top = env.oracle_top_down()
+    u, v = (int(a) for a in top.grid.xy_to_pix(pos[0], pos[1]))
+    rows, cols = np.mgrid[0:top.grid.shape[0], 0:top.grid.shape[1]]
+    relevancy = torch.from_numpy(np.hypot(rows - u, cols - v) * top.grid.pixel_size <= MUG_SPAWN_RADIUS + 0.01)
+    template = F.pad(centred_features(top), (k // 2,) * 4)[..., u:u + k, v:v + k]
+    stack = model.kappa.steer(template - template.mean((-1, -2), keepdim=True))
+    results = []
+    for q in range(4):
+        p.resetBasePositionAndOrientation(mug, pos, yaw_to_quat(yaw + q * math.pi / 2), physicsClientId=env.client)
+        top = env.oracle_top_down()
+        with torch.no_grad():
+            A = model.correlate(centred_features(top) * relevancy, stack)[0]
+        uu, vv, i = decode_action(A)
+        results.append((i, int(top.segmentation[uu, vv]) == mug, yaw_to_bin(oracle_action(env).pick.yaw, n)))
+    bins, on_mug, labels = zip(*results)
+    assert bins == (0, 4, 8, 12) and all(on_mug)
+    assert [(b - labels[0]) % n for b in labels] == [0, 4, 8, 12]  # the oracle's pick angle turns with the mug

@@ -298,3 +298,61 @@ def test_forward_is_the_upsampled_native_logits(B):
             native = model.logits(*args)
             assert native.shape[-2:] == (H // 2, W // 2), type(model).__name__
             assert torch.equal(model(*args), to_action_grid(native, 2)), type(model).__name__
+
+
+# ---- pick labels modulo the picked object's symmetry ----------------------------------------------
+def test_symmetric_bins_mark_the_equivalent_yaws():
+    from gem_lite.models import symmetric_bins
+    yaw = torch.tensor([0.1, 0.1, 0.1, 0.0])
+    sym = torch.tensor([math.pi / 2, 2 * math.pi, 0.0, 2 * math.pi / 5])
+    mask = symmetric_bins(yaw, sym, 16)
+    assert torch.nonzero(mask[0]).flatten().tolist() == [0, 4, 8, 12]
+    assert torch.nonzero(mask[1]).flatten().tolist() == [0]
+    assert mask[2].all()
+    assert torch.nonzero(mask[3]).flatten().tolist() == [0, 3, 6, 10, 13]  # 72 deg: nearest bins of 22.5 deg
+
+
+def test_masked_loss_is_minus_log_probability_of_the_set():
+    from gem_lite.models import action_map_loss
+    torch.manual_seed(0)
+    logits = torch.randn(2, 8, 6, 5)
+    mask = torch.zeros(2, 8, dtype=torch.bool)
+    mask[0, [1, 5]] = True
+    mask[1, 3] = True
+    uv = torch.tensor([[4, 2], [10, 9]])  # full-resolution pixels, stride 2
+    p = logits.reshape(2, -1).softmax(1).reshape(2, 8, 6, 5)
+    expect = -(torch.log(p[0, [1, 5], 2, 1].sum()) + torch.log(p[1, 3, 5, 4])) / 2
+    assert torch.allclose(action_map_loss(logits, uv, mask, 2), expect, atol=1e-6)
+    one_hot = action_map_loss(logits, uv, torch.tensor([1, 3]), 2)
+    assert action_map_loss(logits, uv, mask, 2) < one_hot  # the set holds more mass than its first bin
+
+
+@pytest.mark.parametrize("task", ["put-block-in-bowl-seen-colors", "assembling-kits-seq-seen-colors",
+                                  "pick-object-part-in-box-seen-colors"])
+def test_symmetric_pick_labels_round_trip_to_the_oracle_action(env, task):
+    """Every bin of the label set, decoded with the demonstrated place delta, is the oracle's action
+    up to the object's symmetry: the same pick yaw modulo it (within half a bin), and the same turn
+    of the object (place yaw - pick yaw), so the object lands where the oracle puts it."""
+    from gem_lite.models import maps_to_action, pose_to_action, symmetric_bins
+    from gem_lite.sim.oracle import oracle_action
+
+    n = 16
+    obs, info = env.reset(task, 10001, "test")
+    action = oracle_action(env)
+    symmetry = env.task.goals[0].pick_symmetry(0)
+    delta = action.place.yaw - action.pick.yaw
+    mask = symmetric_bins(torch.tensor([action.pick.yaw]), torch.tensor([symmetry]), n)[0]
+    assert int(mask.sum()) == (n if symmetry == 0 else max(1, round(2 * math.pi / symmetry)))
+    pu, pv, _ = pose_to_action(action.pick.position, action.pick.yaw, n)
+    qu, qv, qi = pose_to_action(action.place.position, action.place.yaw, n, pick_yaw=action.pick.yaw)
+    heightmap = obs.top_down.heightmap
+    for b in torch.nonzero(mask).flatten().tolist():
+        pick_map, place_map = torch.zeros(n, 320, 160), torch.zeros(n, 320, 160)
+        pick_map[b, pu, pv], place_map[qi, qu, qv] = 1.0, 1.0
+        decoded = maps_to_action(pick_map, place_map, heightmap)
+        if symmetry > 0:
+            off = (decoded.pick.yaw - action.pick.yaw) % symmetry
+            assert min(off, symmetry - off) <= math.pi / n + 1e-6
+        turn = (decoded.place.yaw - decoded.pick.yaw - delta) % (2 * math.pi)
+        assert min(turn, 2 * math.pi - turn) <= math.pi / n + 1e-6
+        assert np.allclose(decoded.pick.position[:2], action.pick.position[:2], atol=0.0032)

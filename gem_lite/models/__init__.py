@@ -14,7 +14,7 @@
 | training loss (cross-entropy, native map) | ``module.logits`` + ``action_map_loss``         |
 """
 from .ablations import TABLE_III_ROWS, Ablation, ablation_from_name, ablation_names
-from .actions import action_index, action_map_loss, decode_action, maps_to_action, pick_pose, place_pose, pose_to_action
+from .actions import action_index, action_map_loss, decode_action, maps_to_action, pick_pose, place_pose, pose_to_action, symmetric_bins
 from .baselines import BaselineConfig, CLIPortPick, CLIPortPlace, TransporterLanPick, TransporterLanPlace
 from .equivariance import EquivarianceReport, check_equivariance, check_pick_equivariance, check_place_equivariance
 from .pick import PickConfig, PickModule
@@ -28,4 +28,4 @@ __all__ = ["TABLE_III_ROWS", "Ablation", "BaselineConfig", "CLIPortPick", "CLIPo
            "PlaceConfig", "PlaceModule", "StaticKernel", "SteerableKernel", "UNet", "action_index", "action_map_loss",
            "check_equivariance", "check_pick_equivariance", "check_place_equivariance", "correlate",
            "crop_rotation_stack", "decode_action", "maps_to_action", "pick_pose", "place_pose", "pose_to_action",
-           "rotation_stack", "soft_disk_mask", "steerable_kernel"]
+           "rotation_stack", "soft_disk_mask", "steerable_kernel", "symmetric_bins"]

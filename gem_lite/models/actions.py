@@ -6,6 +6,8 @@ yaw_place = yaw_pick + bin yaw. No sign flips; the round trip pose -> cell -> po
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -41,6 +43,25 @@ def action_index(u, v, i, n: int, shape: tuple[int, int]):
     return (i % n) * H * W + u * W + v
 
 
+def symmetric_bins(yaw: torch.Tensor, symmetry: torch.Tensor, n: int) -> torch.Tensor:
+    """(B,) yaws and (B,) shape symmetries (rad) -> (B, n) bool: the nearest bins of every yaw
+    + j * symmetry (j = 0 .. 2 pi / symmetry - 1); symmetry 0 (round) marks all n bins.
+
+    For symmetries that are not a whole number of bins (72 deg at n = 16) each equivalent yaw
+    marks its nearest bin, as ``geometry.yaw_to_bin``.
+    """
+    bin_size = 2 * math.pi / n
+    mask = torch.zeros(len(yaw), n, dtype=torch.bool)
+    for b, (y, s) in enumerate(zip(yaw.tolist(), symmetry.tolist())):
+        if s <= 0:
+            mask[b] = True
+            continue
+        copies = max(1, round(2 * math.pi / s))
+        for j in range(copies):
+            mask[b, round(((y + j * s) % (2 * math.pi)) / bin_size) % n] = True
+    return mask.to(yaw.device)
+
+
 def action_map_loss(logits: torch.Tensor, target_uv: torch.Tensor, target_bin: torch.Tensor,
                     stride: int) -> torch.Tensor:
     """Cross-entropy over the whole native-resolution action map (training loss of Eq. 4 and Eq. 5).
@@ -49,9 +70,16 @@ def action_map_loss(logits: torch.Tensor, target_uv: torch.Tensor, target_bin: t
     |------------|--------------|--------------------------------------------------------------|
     | logits     | (B, n, h, w) | native logits, ``module.logits(...)``; h = H / s, w = W / s    |
     | target_uv  | (B, 2)       | int demonstrated pixel (row u, col v) at full resolution (H, W) |
-    | target_bin | (B,)         | int demonstrated bin in [0, n) (pick yaw bin, or place delta bin) |
+    | target_bin | (B,) or (B, n) | int demonstrated bin in [0, n) (pick yaw bin, or place delta bin), |
+    |            |              | or a bool mask of the bins that are all correct (``symmetric_bins``) |
     | stride     | int          | s, the module's ``config.map_stride``                          |
     | return     | ()           | mean over the batch of -log softmax(logits[b].flatten())[target] |
+
+    With a mask the loss is -log of the probability of the whole set at the target cell: a pick
+    of a block at any of its four equivalent yaws is the same action, so the loss is taken modulo
+    the object's symmetry. Not a multi-hot target spread evenly over the set: that would also ask
+    the map to be equal on every equivalent bin, an invariance the action does not need and a
+    plain-CNN front end does not have.
 
     Labels are binned with ``core.feature_pixel`` (its docstring gives the pixel mapping). Training
     on the native map instead of the upsampled one skips the upsampling and an s^2 times larger
@@ -67,16 +95,20 @@ def action_map_loss(logits: torch.Tensor, target_uv: torch.Tensor, target_bin: t
     if logits.dim() != 4:
         raise ValueError(f"logits must be (B, n, h, w) native maps, got {tuple(logits.shape)}")
     B, n, h, w = logits.shape
-    if target_uv.shape != (B, 2) or target_bin.shape != (B,):
-        raise ValueError(f"target_uv must be (B={B}, 2) and target_bin (B={B},), got "
+    if target_uv.shape != (B, 2) or target_bin.shape not in ((B,), (B, n)):
+        raise ValueError(f"target_uv must be (B={B}, 2) and target_bin (B={B},) or a (B, n={n}) mask, got "
                          f"{tuple(target_uv.shape)} and {tuple(target_bin.shape)}")
     cell = feature_pixel(target_uv.long(), stride)  # (B, 2) native cells on the (h, w) grid
     if (cell < 0).any() or (cell[:, 0] >= h).any() or (cell[:, 1] >= w).any():
         raise ValueError(f"target_uv {target_uv.tolist()} falls outside the {(h * stride, w * stride)} action grid "
                          f"of these (h, w) = {(h, w)} logits at stride {stride}; pass full-resolution pixels")
-    target = action_index(cell[:, 0], cell[:, 1], target_bin.long(), n, (h, w))  # (B,) index into n*h*w
     if logits.requires_grad:
         logits.register_hook(flush_tiny)
+    if target_bin.dim() == 2:  # -log sum over the equivalent bins of softmax(whole map)
+        at_cell = logits[torch.arange(B), :, cell[:, 0], cell[:, 1]]  # (B, n)
+        chosen = at_cell.masked_fill(~target_bin.bool(), float("-inf")).logsumexp(1)
+        return (logits.reshape(B, -1).logsumexp(1) - chosen).mean()
+    target = action_index(cell[:, 0], cell[:, 1], target_bin.long(), n, (h, w))  # (B,) index into n*h*w
     return F.cross_entropy(logits.reshape(B, -1), target)
 
 

@@ -67,6 +67,7 @@ class TopDownSample:
     | pick_yaw | float | tool yaw at pick (rad) |
     | place_delta | float | yaw_place - yaw_pick (rad) |
     | segmentation | (H, W) int64 or None | body ids (tests and diagnostics only) |
+    | pick_symmetry | float | picked object's shape symmetry (rad, 0 round, 2 pi none): the pick label's equivalent yaws |
     | dense | (D, H/f, W/f) float32 or None | dense CLIP patch features, the CLIPort-style input |
     """
 
@@ -78,6 +79,7 @@ class TopDownSample:
     place_delta: float
     segmentation: torch.Tensor | None = None
     dense: torch.Tensor | None = None
+    pick_symmetry: float = 2 * np.pi
 
 
 def augment(sample: TopDownSample, g: SE2) -> TopDownSample:
@@ -97,4 +99,5 @@ def augment(sample: TopDownSample, g: SE2) -> TopDownSample:
         f = shape[0] / sample.dense.shape[-2]
         dense = warp(sample.dense[None], SE2(g.theta, (g.shift[0] / f, g.shift[1] / f)))[0]
     return TopDownSample(maps[:4], maps[4:], move(sample.pick_uv), move(sample.place_uv),
-                         float(wrap_angle(sample.pick_yaw + g.theta)), sample.place_delta, seg, dense)
+                         float(wrap_angle(sample.pick_yaw + g.theta)), sample.place_delta, seg, dense,
+                         sample.pick_symmetry)

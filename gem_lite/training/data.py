@@ -10,6 +10,7 @@ epoch and augmentation), the CLIP embeddings of the two phrases, and the labels:
 | pick_yaw | pick tool yaw | rad, world |
 | place_uv | place position | (row, column) cell |
 | place_delta | place yaw - pick yaw | rad, the rotation applied to the object |
+| pick_symmetry | the picked object's shape symmetry | rad, ``pick_symmetry``; the pick yaws equivalent under it are all correct |
 
 ``gem_lite.models.pose_to_action`` turns these into (u, v, bin) for any rotation count.
 """
@@ -100,9 +101,31 @@ def examples_from_episodes(episodes: list[Episode], extractor, relevancy: bool =
             sample = TopDownSample(inputs["rgbd"], inputs["relevancy"], np.array(grid.xy_to_pix(*action.pick.position[:2])),
                                    np.array(grid.xy_to_pix(*action.place.position[:2])), float(action.pick.yaw),
                                    float(wrap_angle(action.place.yaw - action.pick.yaw)),
-                                   torch.from_numpy(obs.top_down.segmentation.astype(np.int64)), inputs.get("dense"))
+                                   torch.from_numpy(obs.top_down.segmentation.astype(np.int64)), inputs.get("dense"),
+                                   pick_symmetry(episode, t, obs.top_down.segmentation, sample_uv(grid, action)))
             examples.append(Example(sample, inputs["text"], (task, episode.seed, t)))
     return examples
+
+
+def sample_uv(grid, action) -> tuple[int, int]:
+    """The (row, column) cell of an action's pick."""
+    u, v = grid.xy_to_pix(*action.pick.position[:2])
+    return int(u), int(v)
+
+
+def pick_symmetry(episode: Episode, t: int, segmentation: np.ndarray, pick_uv: tuple[int, int]) -> float:
+    """Shape symmetry (rad) of the object picked at step t: the goal's ``pick_symmetries`` of the body
+    under the pick cell (or the common value when every goal object shares it). Episodes recorded
+    before the field existed, or a pick off every goal object, give 2 pi: the one demonstrated bin."""
+    symmetries = episode.meta.get("pick_symmetries", [])
+    if t >= len(symmetries) or not symmetries[t]:
+        return 2 * np.pi
+    values = symmetries[t]
+    if len(set(values)) == 1:
+        return float(values[0])
+    body = int(segmentation[pick_uv])
+    bodies = episode.meta["pick_bodies"][t]
+    return float(values[bodies.index(body)]) if body in bodies else 2 * np.pi
 
 
 def make_batch(examples: list[Example], rng: np.random.Generator | None = None, max_shift: float = 20.0,
@@ -111,7 +134,7 @@ def make_batch(examples: list[Example], rng: np.random.Generator | None = None, 
 
     A transform that would push a label off the grid is redrawn (up to ``max_tries``, then the
     example is used unaugmented). Returns rgbd (B, 4, H, W), relevancy (B, 2, H, W), text (B, 2, D),
-    pick_uv / place_uv (B, 2) long, pick_yaw / place_delta (B,) float.
+    pick_uv / place_uv (B, 2) long, pick_yaw / place_delta / pick_symmetry (B,) float.
     """
     samples = []
     for ex in examples:
@@ -130,6 +153,7 @@ def make_batch(examples: list[Example], rng: np.random.Generator | None = None, 
         "place_uv": torch.tensor(np.stack([np.round(s.place_uv) for s in samples]), dtype=torch.long),
         "pick_yaw": torch.tensor([s.pick_yaw for s in samples]),
         "place_delta": torch.tensor([s.place_delta for s in samples]),
+        "pick_symmetry": torch.tensor([s.pick_symmetry for s in samples]),
     }
     if all(s.dense is not None for s in samples):
         batch["dense"] = torch.stack([s.dense for s in samples])

@@ -23,7 +23,7 @@ from torch import nn
 
 from ..models import (Ablation, BaselineConfig, CLIPortPick, CLIPortPlace, PickConfig, PickModule, PlaceConfig,
                       PlaceModule, TransporterLanPick, TransporterLanPlace, action_map_loss, decode_action,
-                      maps_to_action)
+                      maps_to_action, symmetric_bins)
 from ..models.core import to_action_grid
 from ..perception.geometry import DEFAULT_GRID, Grid
 
@@ -59,11 +59,17 @@ class Policy(nn.Module):
 
     def loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         pc, qc = self.pick.config, self.place.config
-        pick = action_map_loss(self.pick_logits(batch), batch["pick_uv"], yaw_bins(batch["pick_yaw"], self.pick_bins),
-                               pc.map_stride)
+        pick = action_map_loss(self.pick_logits(batch), batch["pick_uv"], self.pick_targets(batch), pc.map_stride)
         place = action_map_loss(self.place_logits(batch, batch["pick_uv"]), batch["place_uv"],
                                 yaw_bins(batch["place_delta"], qc.n_rotations), qc.map_stride)
         return pick + place, {"pick": pick.item(), "place": place.item()}
+
+    def pick_targets(self, batch: dict) -> torch.Tensor:
+        """(B, n_pick) mask of the pick bins equivalent under the picked object's symmetry
+        (``symmetric_bins``); (B,) demonstrated bins for a batch without ``pick_symmetry``."""
+        if "pick_symmetry" not in batch:
+            return yaw_bins(batch["pick_yaw"], self.pick_bins)
+        return symmetric_bins(batch["pick_yaw"], batch["pick_symmetry"], self.pick_bins)
 
     @property
     def pick_bins(self) -> int:
