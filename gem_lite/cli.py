@@ -71,7 +71,8 @@ def cmd_train(args) -> None:
     from .training.trainer import TrainConfig
 
     spec = TrainSpec(tuple(args.task), args.demos, args.model, args.ablation, args.backend, args.val_demos)
-    config = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed)
+    config = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                         select_every=args.select_every, select_episodes=args.select_episodes)
     t0 = time.perf_counter()
     trainer = train(spec, args.data, args.out, config, args.device)
     last = trainer.history[-1] if trainer.history else {}
@@ -156,6 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=TrainConfig.lr)
     p.add_argument("--seed", type=int, default=0, help="weights, batch order and augmentation")
     p.add_argument("--val-demos", type=int, default=4, help="validation demos per task (collected on val seeds)")
+    p.add_argument("--select-every", type=int, default=TrainConfig.select_every,
+                   help="score val episodes in the simulator every S steps and keep the best checkpoint (0 = off)")
+    p.add_argument("--select-episodes", type=int, default=TrainConfig.select_episodes,
+                   help="val episodes per task and check (with --select-every)")
     p.add_argument("--backend", default="tiny-sim", help="relevancy CLIP backend")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(func=cmd_train)

@@ -176,3 +176,17 @@ def test_gem_trains_and_acts_on_a_push_task_and_a_sequential_task(task, tmp_path
     _, _, _, info = env.step(action)
     assert info["failure"] is None or not info["failure"].startswith("unreachable"), info["failure"]
     env.close()
+
+
+def test_val_selection_in_the_simulator_and_evaluate_on_val(data, tmp_path, capsys):
+    """select_every runs the agent on val seeds in the simulator, and the CLI scores a checkpoint
+    on the val split."""
+    ckpt = tmp_path / "sel.ckpt"
+    trainer = train(TrainSpec((TASK,), n_demos=2, n_val=1), data, ckpt, small_config(2, select_every=1, select_episodes=1),
+                    progress=False)
+    assert [c["step"] for c in trainer.selection["curve"]] == [1, 2]
+    assert trainer.selection["best_step"] in (1, 2)
+    saved = torch.load(ckpt, weights_only=True)
+    assert saved["selection"] == trainer.selection
+    assert main(["evaluate", "--ckpt", str(ckpt), "--task", TASK, "--split", "val", "--episodes", "1"]) == 0
+    assert "val: score" in capsys.readouterr().out

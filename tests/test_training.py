@@ -108,3 +108,29 @@ def test_cosine_schedule_falls_from_lr_to_zero(examples):
     trainer = Trainer(small_policy(), examples, TrainConfig(steps=10, lr=2e-3, cosine=False))
     trainer.step = 7
     assert trainer.learning_rate() == pytest.approx(2e-3)
+
+
+def test_val_selection_keeps_the_best_of_a_known_sequence(examples, tmp_path):
+    """A scorer that returns 10, 30, 20, 30 at steps 2, 4, 6, 8: the run must end on the weights
+    of step 4 (the first 30; a tie does not replace it) and record the whole curve."""
+    scores, seen = iter([10.0, 30.0, 20.0, 30.0]), []
+
+    def scorer(policy):
+        seen.append({k: v.clone() for k, v in policy.state_dict().items()})
+        return next(scores)
+
+    config = TrainConfig(steps=8, batch_size=2, lr=1e-3, val_every=0, checkpoint_every=0, select_every=2)
+    trainer = Trainer(small_policy(), examples, config, checkpoint=tmp_path / "sel.ckpt", scorer=scorer)
+    trainer.train(progress=False)
+    assert trainer.selection == {"curve": [{"step": s, "score": v} for s, v in zip((2, 4, 6, 8), (10, 30, 20, 30))],
+                                 "best_step": 4, "best_score": 30.0}
+    final = trainer.policy.state_dict()
+    assert all(torch.equal(final[k], seen[1][k]) for k in final)
+    assert not all(torch.equal(final[k], seen[3][k]) for k in final)  # the last weights differ: a real choice
+    saved = torch.load(tmp_path / "sel.ckpt", weights_only=True)
+    assert all(torch.equal(saved["model"][k], seen[1][k]) for k in final) and saved["selection"]["best_step"] == 4
+
+
+def test_selection_without_a_scorer_is_an_error(examples):
+    with pytest.raises(ValueError, match="needs a scorer"):
+        Trainer(small_policy(), examples, TrainConfig(select_every=2))

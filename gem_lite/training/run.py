@@ -21,7 +21,8 @@ from ..relevancy.visual import database_from_episodes
 from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes
 from ..sim.rollout import EvalResult, collect, evaluate
 from ..sim.tasks import make_task
-from .agent import database_to_state, load_agent, relevancy_config
+from ..sim.env import Environment
+from .agent import Agent, database_to_state, load_agent, relevancy_config
 from .data import examples_from_episodes
 from .policies import make_policy
 from .trainer import TrainConfig, Trainer
@@ -95,11 +96,27 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
 
     run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
            "train_seeds": [ep.seed for ep in train_eps], "database": database_to_state(database)}
-    trainer = Trainer(policy, examples, config, val_examples, out, run, device)
+    scorer = val_scorer(extractor, spec.tasks, config.select_episodes, progress) if config.select_every else None
+    trainer = Trainer(policy, examples, config, val_examples, out, run, device, scorer)
     if trainer.resume() and progress:
         print(f"resuming {out} at step {trainer.step}")
     trainer.train(progress)
     return trainer
+
+
+def val_scorer(extractor: RelevancyExtractor, tasks: tuple[str, ...], n_episodes: int, progress: bool = True):
+    """``scorer(policy)``: the mean score of the policy on the first ``n_episodes`` val seeds of each
+    task, in the simulator (the checkpoint selection of ``TrainConfig.select_every``; never test seeds)."""
+    env = None
+
+    def scorer(policy) -> float:
+        nonlocal env
+        env = env or Environment()  # one simulator for every check of the run
+        agent = Agent(policy, extractor, tasks)
+        scores = [evaluate(agent, task, "val", n_episodes, env=env, progress=progress).score for task in tasks]
+        return float(sum(scores) / len(scores))
+
+    return scorer
 
 
 def evaluate_checkpoint(ckpt: str | Path, task: str, split: str = "test", n_episodes: int = 50,

@@ -13,12 +13,15 @@ Checkpoint (``torch.save`` of plain tensors and dicts; loads with ``weights_only
 | step | optimiser steps done |
 | rng | numpy bit-generator state of the batch sampler |
 | history | list of {step, loss, val_loss} |
+| selection | {"curve": [{step, score}], "best_step", "best_score"}: the simulator validation (``select_every``) |
+| best_model | the state dict of the best-scoring step so far (while training, for resume) |
 | run | the caller's record of the run (``training.run``: tasks, demos, relevancy, crop database) |
 """
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -39,7 +42,12 @@ class TrainConfig(ConfigBase):
     grad_clip: max global gradient norm (0 = off); the correlation logits are unnormalised, and
     without clipping a few-example run spikes (loss 1.3 -> 31 in one step, measured at lr 3e-3).
     cosine: decay the learning rate from ``lr`` to 0 over ``steps`` along a half cosine; a short run
-    then ends on small steps instead of stopping mid-stride at the full rate."""
+    then ends on small steps instead of stopping mid-stride at the full rate.
+    select_every: every this many steps (0 = off), score the policy in the simulator on
+    ``select_episodes`` val episodes per task (``Trainer``'s ``scorer``) and keep the best; the
+    finished checkpoint then holds the best weights and the curve. Cost: one evaluation episode per
+    val episode (put-block-in-bowl: about 3 s each on one core), e.g. 4 checks x 4 episodes ~ 1 min
+    on a 10-minute run. select_episodes: val episodes per task and check."""
 
     steps: int = 800
     batch_size: int = 8
@@ -51,6 +59,8 @@ class TrainConfig(ConfigBase):
     seed: int = 0
     grad_clip: float = 10.0
     cosine: bool = True
+    select_every: int = 0
+    select_episodes: int = 4
 
 
 class CheckpointMismatchError(ValueError):
@@ -59,11 +69,14 @@ class CheckpointMismatchError(ValueError):
 
 class Trainer:
     """Trains ``policy`` on ``examples``; ``val_examples`` (optional) give the validation loss.
-    run: saved with every checkpoint and compared on resume (a checkpoint of another run is refused)."""
+    run: saved with every checkpoint and compared on resume (a checkpoint of another run is refused).
+    scorer: ``scorer(policy) -> float``, higher is better (the val score in the simulator); called
+    every ``config.select_every`` steps, the best weights are kept (ties: the earlier step)."""
 
     def __init__(self, policy: torch.nn.Module, examples: list[Example], config: TrainConfig = TrainConfig(),
                  val_examples: list[Example] | None = None, checkpoint: str | Path | None = None,
-                 run: dict | None = None, device: str | torch.device = "cpu"):
+                 run: dict | None = None, device: str | torch.device = "cpu",
+                 scorer: Callable[[torch.nn.Module], float] | None = None):
         if not examples:
             raise ValueError("no training examples: collect demonstrations first (gem-lite collect)")
         self.device = torch.device(device)
@@ -73,6 +86,12 @@ class Trainer:
         self.optimizer = torch.optim.Adam(policy.parameters(), lr=config.lr)
         self.rng = np.random.default_rng(config.seed)
         self.step, self.history = 0, []
+        if config.select_every and scorer is None:
+            raise ValueError(f"select_every={config.select_every} needs a scorer (the val score in the simulator); "
+                             "training.run.train makes one, or set select_every=0")
+        self.scorer = scorer
+        self.selection: dict = {"curve": [], "best_step": None, "best_score": None}
+        self.best_model: dict | None = None
 
     # ----- loop ------------------------------------------------------------------------------
     def train(self, progress: bool = True) -> list[dict]:
@@ -95,6 +114,8 @@ class Trainer:
                     record["val_loss"] = self.validate()
                     bar.set_postfix(loss=f"{running:.3f}", val=f"{record['val_loss']:.3f}")
                 self.history.append(record)
+                if cfg.select_every and self.step % cfg.select_every == 0:
+                    self.select()
                 if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
                     self.save()
         except KeyboardInterrupt:
@@ -102,8 +123,20 @@ class Trainer:
             raise
         finally:
             bar.close()
+        if self.best_model is not None:  # the finished run keeps its best val checkpoint
+            self.policy.load_state_dict(self.best_model)
         self.save()
         return self.history
+
+    def select(self) -> float:
+        """Score the policy now (``scorer``), record it on the curve and keep it if strictly best."""
+        score = float(self.scorer(self.policy))
+        self.selection["curve"].append({"step": self.step, "score": score})
+        best = self.selection["best_score"]
+        if best is None or score > best:
+            self.selection.update(best_step=self.step, best_score=score)
+            self.best_model = {k: v.detach().clone() for k, v in self.policy.state_dict().items()}
+        return score
 
     def learning_rate(self) -> float:
         """The rate of the next step, a function of the step alone (so resume needs no scheduler state)."""
@@ -146,7 +179,8 @@ class Trainer:
     def state(self) -> dict:
         return {"model": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "config": asdict(self.config), "policy": self.policy.describe(), "step": self.step,
-                "rng": self.rng.bit_generator.state, "history": self.history, "run": self.run}
+                "rng": self.rng.bit_generator.state, "history": self.history, "run": self.run,
+                "selection": self.selection, "best_model": self.best_model}
 
     def save(self) -> Path | None:
         """Write the checkpoint atomically (no-op without a checkpoint path)."""
@@ -171,6 +205,8 @@ class Trainer:
         self.policy.to(self.device)
         self.optimizer.load_state_dict(state["optimizer"])
         self.step, self.history = int(state["step"]), list(state["history"])
+        self.selection = state.get("selection") or self.selection
+        self.best_model = state.get("best_model")
         self.rng.bit_generator.state = state["rng"]
         return True
 
