@@ -1,12 +1,13 @@
 """Relevancy benchmark (paper Sec. III-A): caption accuracy, argmax-on-target rates, time per observation.
 
-    python benchmarks/bench_relevancy.py [--scenes 30] [--demos 20] [--split test] [--tasks T ...]
+    python benchmarks/bench_relevancy.py [--scenes 30] [--demos 20] [--split val] [--tasks T ...]
                                          [--compare "no smoothing,views p=24 s=16"] [--no-vit]
 
 Prints, with the bundled tiny-sim checkpoint:
 1. held-out caption accuracy (``pretrain.evaluate``, the backends engineer's evaluation);
 2. for every task (--tasks; default one variant of each registered task, plus put-block-in-bowl
-   with unseen colours), on the first N test seeds, the fraction of scenes whose map argmax lies
+   with unseen colours), on the first N seeds of --split (val by default: settings are chosen on
+   val seeds; run --split test to report, never to tune), the fraction of scenes whose map argmax lies
    on a body the phrase names (pick: the first goal's objects, place: its target bodies;
    ``tool.argmax_on_target``) for single-view textual, multi-view textual, single-view fused
    and multi-view fused (textual + visual, crop database from that task's oracle demos on train seeds);
@@ -15,6 +16,10 @@ Prints, with the bundled tiny-sim checkpoint:
 4. with --compare: the same rates and times for other settings (``VARIANTS_OF_DEFAULT``: patch
    sizes, strides, P^-1, view merges, smoothing; "all" runs every one).
 Single torch thread (the 2-core machine is shared); the load average is printed with the times.
+
+What "seen" and "unseen" mean here: tiny-sim was pretrained on the kit's own renders with all 11
+colours (``gem-lite clip-pretrain``), so an unseen colour is unseen only in the demonstrations
+(the crop database), as in the paper, whose CLIP saw every colour on the internet.
 """
 from __future__ import annotations
 
@@ -139,10 +144,11 @@ def time_vit(scenes: dict) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--scenes", type=int, default=30, help="test seeds per variant (default 30)")
+    ap.add_argument("--scenes", type=int, default=30, help="seeds of --split per variant (default 30)")
     ap.add_argument("--demos", type=int, default=20, help="oracle demos for the crop database (default 20)")
     ap.add_argument("--caption-scenes", type=int, default=10, help="held-out scenes for caption accuracy")
-    ap.add_argument("--split", default="test", choices=("val", "test"), help="scene seeds (default test)")
+    ap.add_argument("--split", default="val", choices=("val", "test"),
+                    help="scene seeds (default val: choose settings there; test only to report)")
     ap.add_argument("--tasks", nargs="+", default=DEFAULT_TASKS, help="task variants (default: one of each task)")
     ap.add_argument("--compare", default="", help="comma-separated variants of the default config, or 'all'")
     ap.add_argument("--no-vit", action="store_true", help="skip the random-init ViT-B-32 timing (~1-2 min)")
@@ -153,6 +159,8 @@ def main() -> None:
         raise SystemExit(f"no tiny-sim checkpoint at {TINY_SIM_CHECKPOINT}; run `gem-lite clip-pretrain` first")
     backend = load_backend("tiny-sim")
     print(f"bench_relevancy: {args.scenes} {args.split} scenes per task, {args.demos} demos each; {load_avg()}")
+    print("tiny-sim was pretrained on the kit's renders with all 11 colours: 'unseen' colours are unseen "
+          "only in the demonstrations (crop database), as in the paper")
 
     acc = caption_accuracy(backend, args.caption_scenes)
     print(f"caption accuracy ({acc['n']} held-out crops): all {acc['all']:.1%}, seen colours "

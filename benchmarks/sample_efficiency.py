@@ -22,6 +22,7 @@ from pathlib import Path
 import torch
 
 from gem_lite.io import atomic_write_json
+from gem_lite.sim.colors import UNSEEN_MEANING
 from gem_lite.sim.rollout import collect
 from gem_lite.training.policies import POLICIES
 from gem_lite.training.run import TrainSpec, evaluate_checkpoint, train
@@ -58,7 +59,7 @@ def table(results: dict, demos: list[int], models: list[str]) -> str:
     """Markdown: one row per (model, demos). Train time is wall (CPU seconds of this process in brackets:
     the figure that does not grow when other jobs share the machine)."""
     lines = ["put-block-in-bowl, score = 100 x mean reward over the test episodes of each variant; "
-             "paper = Table I (10 demos)",
+             "paper = Table I (10 demos)", "", UNSEEN_MEANING,
              "", "| model | demos | episodes | seen | unseen | paper seen | paper unseen | train time (CPU) | "
              "eval time (both) |", "|---|---|---|---|---|---|---|---|---|"]
     for model in models:

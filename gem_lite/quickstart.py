@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .io import atomic_write_json
+from .sim.colors import UNSEEN_MEANING
 from .sim.primitives import Action
 from .sim.rollout import collect
 from .training.run import TrainSpec, evaluate_checkpoint, train
@@ -73,6 +74,7 @@ def quickstart(out: Path, config: QuickstartConfig = QuickstartConfig(), progres
     print("| variant | score | success | paper (GEM, 10 demos) | wall time |\n|---|---|---|---|---|")
     for (variant, score, success, seconds), paper in zip(rows, ("94.0", "87.7")):
         print(f"| {variant} | {score:.1f} | {success:.0f}% | {paper} | {seconds:.0f} s |")
+    print(UNSEEN_MEANING)
 
     first = results["unseen-colors"].records[0]
     html = out / "replay.html"

@@ -22,6 +22,11 @@ TRAIN_COLORS = ("blue", "red", "green", "yellow", "brown", "gray", "cyan")
 EVAL_COLORS = ("blue", "red", "green", "orange", "purple", "pink", "white")
 """blue, red and green are in both; orange, purple, pink and white are never seen in training."""
 
+UNSEEN_MEANING = ("Unseen colours are unseen in the demonstrations only, as in the paper (whose CLIP saw every "
+                  "colour on the internet): the bundled tiny-sim CLIP was pretrained on the kit's own renders "
+                  "with all 11 colours.")
+"""The sentence every results table prints beside its seen / unseen scores."""
+
 BROWNS = {  # fixed shades of stands, kits and containers (RGB 0-1)
     "lightbrown": (0.91764706, 0.68823529, 0.55882353),
     "brown": (0.61176471, 0.45882353, 0.37254902),

@@ -36,7 +36,8 @@ from .data import Example, make_batch
 class TrainConfig(ConfigBase):
     """steps: optimiser steps. batch_size: examples per step (> 1: no batch-size-1 assumption).
     lr: Adam learning rate (the benchmark's 1e-4 is for 200k steps; few-shot CPU runs need more:
-    GEM on 10 demos scored 83 seen at 1e-3 / 400 steps and 92 at 2e-3 / 800 steps with cosine decay).
+    GEM on 10 demos scored 83 seen at 1e-3 / 400 steps and 92 at 2e-3 / 800 steps with cosine decay;
+    those scores were on test seeds, with the previous place module and oracle: to be re-chosen on val).
     val_every / checkpoint_every: steps between validations and checkpoints (0 = never).
     augment: random SE(2) per example. max_shift: cells. seed: batch order and augmentation.
     grad_clip: max global gradient norm (0 = off); the correlation logits are unnormalised, and
