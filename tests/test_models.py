@@ -187,7 +187,49 @@ def test_baselines_share_the_gem_method_order():
     for gem, base in [(PickModule, TransporterLanPick), (PickModule, CLIPortPick),
                       (PlaceModule, TransporterLanPlace), (PlaceModule, CLIPortPlace)]:
         assert names(base) == names(gem) == ["features", "kernel", "correlate", "logits", "forward"]
-        assert base.__doc__.strip().split("\n\n")[-1].strip().startswith("Differs from GEM in:")
+        paragraphs = [t.strip() for t in base.__doc__.strip().split("\n\n")]
+        assert any(t.startswith("Differs from GEM in:") for t in paragraphs)
+        assert paragraphs[-1].startswith("Differs from the original")  # what is still not as published
+
+
+@pytest.mark.parametrize("cls", [TransporterLanPlace, CLIPortPlace])
+def test_baseline_query_sees_only_the_window_at_the_pick(cls):
+    """Crop before the query network: changing the scene outside the 41 px window (and outside the
+    dense cells over it) leaves the kernel unchanged; changing it inside does not."""
+    cfg = BaselineConfig(n_rotations=8)
+    torch.manual_seed(0)
+    place = cls(cfg)
+    g = torch.Generator().manual_seed(1)
+    rgbd, text = torch.rand(1, 4, 320, 160, generator=g), F.normalize(torch.randn(1, D, generator=g), dim=-1)
+    clip_grid = torch.randn(1, 128, 80, 40, generator=g)
+    uv = torch.tensor([[100, 60]])
+    extra = (clip_grid,) if cls is CLIPortPlace else ()
+    far, near = rgbd.clone(), rgbd.clone()
+    far[..., 200:, :] = torch.rand_like(far[..., 200:, :])
+    near[..., 95:105, 55:65] = torch.rand_like(near[..., 95:105, 55:65])
+    with torch.no_grad():
+        k0, k_far, k_near = (place.kernel(x, text, *extra, uv) for x in (rgbd, far, near))
+    assert k0.shape == (1, 8, cfg.feature_channels, cfg.crop_size, cfg.crop_size)
+    assert torch.equal(k0, k_far) and not torch.allclose(k0, k_near)
+
+
+def test_cliport_streams_fuse_language_at_every_decoder_layer_and_take_laterals():
+    from gem_lite.models.baselines import TwoStream
+    cfg = BaselineConfig()
+    net = TwoStream(cfg, 1)
+    assert len(net.text_proj) == len(net.decoder) == len(cfg.unet_widths)
+    calls = []
+    for proj in net.text_proj:
+        proj.register_forward_hook(lambda m, i, o: calls.append(o.shape))
+    lateral_inputs = []
+    for block in net.decoder:
+        block.register_forward_hook(lambda m, i, o: lateral_inputs.append(i[0].shape[1]))
+    rgbd, text, _, _ = inputs(1)
+    with torch.no_grad():
+        net(rgbd, text, torch.randn(1, 128, H // 4, W // 4))
+    assert [c[1] for c in calls] == list(reversed(cfg.unet_widths))  # one text product per decoder layer
+    w = list(reversed(cfg.unet_widths))
+    assert lateral_inputs == [w[0] + w[0], w[0] + w[1], w[1] + w[2]]  # semantic + spatial lateral channels
 
 
 def test_maps_to_simulator_action_and_back():

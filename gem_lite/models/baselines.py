@@ -1,10 +1,15 @@
 """The Table I baselines, as siblings of ``PickModule`` / ``PlaceModule`` (same methods, same order).
 
-Transporter-Lan (Zeng et al. 2020 with the text at the UNet bottleneck) and a CLIPort-style
-two-stream model (Shridhar et al. 2021). Written from the papers' descriptions, at the same CPU
-scale as GEM (map stride, widths, n) so that a comparison measures the method, not the budget.
-Neither uses relevancy maps; neither has a steerable kernel, so neither guarantees Eq. 4: Transporter gets its pick angles by
-rotating the input and its place angles by rotating the image crop *before* the query network.
+Transporter-Lan (Zeng et al. 2020, with the text at the bottleneck of every stream, as in the
+CLIPort paper's Transporter-Lan) and a CLIPort-style two-stream model (Shridhar et al. 2021, Fig. 2
+there). Written from the papers' descriptions, at the same CPU scale as GEM (map stride, widths,
+n, crop) so that a comparison measures the method, not the budget. Neither uses relevancy maps;
+neither has a steerable kernel, so neither guarantees Eq. 4.
+
+Both place modules crop before the query network, as the originals: the RGB-D window at the pick
+(the same P x P window as GEM's, ``place.window_size``) is rotated n times and the query network
+runs on each rotated window; the centre k x k cells of its output (GEM's crop_size) are the
+kernel of that bin. GEM instead rotates the output of one C4-averaged pass (``place``).
 """
 from __future__ import annotations
 
@@ -16,14 +21,18 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from . import rotation
-from .core import ConfigBase, check_inputs, feature_pixel, to_action_grid
-from .place import crop_rotation_stack
+from .core import ConfigBase, check_inputs, to_action_grid
+from .place import crop_windows, window_size
 from .rotation import check_kernel_size, check_n_rotations, soft_disk_mask
 from .unet import UNet, conv_block
 
 
 @dataclass(frozen=True)
 class BaselineConfig(ConfigBase):
+    """Both baselines' sizes. Measured with ``benchmarks/bench_models.py`` (1 thread, batch 8,
+    load average 6 on 2 cores): training step 0.59 CPU-s GEM, 0.39 Transporter-Lan, 0.75
+    CLIPort-style; parameters (pick, place) 120k + 72k, 36k + 72k, 80k + 160k."""
+
     text_dim: int = 128
     """D of the CLIP sentence embedding (as PickConfig)."""
     clip_dim: int = 128
@@ -34,7 +43,8 @@ class BaselineConfig(ConfigBase):
     n_rotations: int = 16
     """n, place bins (Transporter uses 36; 16 here to match the GEM CPU default)."""
     crop_size: int = 11
-    """Place kernel size k in feature cells (odd), as PlaceConfig.crop_size."""
+    """Place kernel size k in feature cells (odd), as PlaceConfig.crop_size: 22 px. Transporter's
+    64 px crop (33 cells here) made the correlation 3x slower (measured, see ``TransporterLanPlace``)."""
     feature_channels: int = 4
     """C of the place key/query features (the pick map has one channel)."""
     unet_widths: tuple[int, ...] = (8, 16, 32)
@@ -63,6 +73,9 @@ class TransporterLanPick(nn.Module):
 
     Differs from GEM in: no relevancy map, no kernel; the UNet output itself is the pick map, and
     each of the ``pick_rotations`` angles is one more UNet pass on a rotated input.
+
+    Differs from the original Transporter-Lan in: a stride-2 UNet with (8, 16, 32) channels
+    instead of a full-resolution ResNet; one pick bin by default, as the released suction agents.
     """
 
     def __init__(self, config: BaselineConfig | None = None):
@@ -103,12 +116,32 @@ class TransporterLanPick(nn.Module):
         return to_action_grid(self.logits(rgbd, text), self.config.map_stride)
 
 
+def rotated_windows(x: torch.Tensor, centres: torch.Tensor, size: int, n: int) -> torch.Tensor:
+    """(B, n, C, size, size): the windows of ``x`` (B, C, h, w) at the (B, 2) cells, rotated by
+    2 pi i / n about their centre (bicubic, zeros where the rotation brings in the outside)."""
+    return rotation.rotation_stack(crop_windows(x, centres, size), n, mask=False)
+
+
+def window_kernels(query: torch.Tensor, B: int, n: int, k: int) -> torch.Tensor:
+    """(B n, C, m, m) query outputs on rotated windows -> (B, n, C, k, k): the centre k x k cells,
+    times the soft disk (what is outside it leaves the window when the object turns)."""
+    e = (query.shape[-1] - k) // 2
+    kernels = query[..., e:e + k, e:e + k]
+    return kernels.reshape(B, n, *kernels.shape[1:]) * soft_disk_mask(k, device=query.device, dtype=query.dtype)
+
+
 class TransporterLanPlace(nn.Module):
     """Transporter-Lan transport: key UNet(o, l) correlated with query-UNet outputs of rotated crops.
 
-    Differs from GEM in: no relevancy map; the RGB-D crop around the pick is rotated n times and the
-    query UNet runs on each of the n crops (crop before network, n query passes), instead of
-    rotating one crop of query features.
+    Differs from GEM in: no relevancy map; the query UNet runs on each of the n rotated RGB-D
+    windows (n passes) instead of one C4-averaged pass whose output is rotated.
+
+    Differs from the original (Ravens / CLIPort's Transporter-Lan) in: UNets at stride 2 with
+    (8, 16, 32) channels instead of ResNets at full resolution; n = 16 instead of 36; the kernel is
+    11 cells = 22 px instead of a 64 px crop (``rotation.correlate`` forward + backward at batch 8,
+    n = 16, C = 4 on the 160 x 80 feature grid, one thread of a loaded machine: 0.08 CPU-s with
+    k = 11 (conv2d) and 0.26 with k = 33, the 64 px crop at stride 2 (FFT, the "auto" choice):
+    3x, not the (64/22)^2 = 8.5x of a direct correlation); the query sees a 41 px window around it.
     """
 
     def __init__(self, config: BaselineConfig | None = None):
@@ -125,14 +158,12 @@ class TransporterLanPlace(nn.Module):
         return self.key_net(rgbd, text)
 
     def kernel(self, rgbd: torch.Tensor, text: torch.Tensor, pick_uv: torch.Tensor) -> torch.Tensor:
-        """(B, n, C, k, k): the query UNet on n rotated RGB-D crops around the pick pixels (B, 2)."""
+        """(B, n, C, k, k): the query UNet on the n rotated RGB-D windows at the pick pixels (B, 2)."""
         c = self.config
-        B, n, s = rgbd.shape[0], c.n_rotations, c.map_stride
-        crop_px = s * c.crop_size - (s - 1)  # odd, and the stride-s stem maps it to k cells
-        crops = crop_rotation_stack(rgbd, pick_uv.long(), crop_px, n)  # (B, n, 4, crop_px, crop_px)
-        q = self.query_net(crops.flatten(0, 1), text.repeat_interleave(n, 0))  # (B*n, C, k, k)
-        q = q.view(B, n, c.feature_channels, c.crop_size, c.crop_size)
-        return q * soft_disk_mask(c.crop_size, device=q.device, dtype=q.dtype)
+        B, n = rgbd.shape[0], c.n_rotations
+        windows = rotated_windows(rgbd, pick_uv.long(), window_size(c.crop_size, c.map_stride), n)
+        query = self.query_net(windows.flatten(0, 1), text.repeat_interleave(n, 0))  # (B n, C, k + 2e, k + 2e)
+        return window_kernels(query, B, n, c.crop_size)
 
     def correlate(self, features: torch.Tensor, kernels: torch.Tensor, upsample: bool = True) -> torch.Tensor:
         """As GEM's: (B, C, h, w) key and (B, n, C, k, k) kernels -> (B, n, H, W), or (B, n, h, w) native."""
@@ -150,26 +181,41 @@ class TransporterLanPlace(nn.Module):
 
 
 class TwoStream(nn.Module):
-    """CLIPort-style two-stream encoder: spatial UNet on RGB-D + semantic stream on CLIP patches.
+    """CLIPort's two-stream encoder (its Fig. 2), CPU-sized.
 
-    Semantic stream: the dense CLIP grid (B, D_clip, m, n) is projected by a 1x1 convolution,
-    modulated element-wise by the projected sentence embedding (CLIPort's language fusion),
-    upsampled to the feature grid and refined by a conv block. The streams are summed.
+    spatial  = UNet on RGB-D, no language (CLIPort's spatial stream is language-free)
+    semantic = 1x1 projection of the dense CLIP grid, then one decoder layer per spatial decoder
+               level (bottleneck first): resize to that level, concatenate the spatial level's
+               activations (lateral connection spatial -> semantic), conv block, and multiply
+               element-wise by a projection of the sentence embedding (language fusion at each layer)
+    output   = spatial head + semantic head (CLIPort's additive fusion of the two streams)
+
+    | Symbol    | Shape              | Description                                       |
+    |-----------|--------------------|---------------------------------------------------|
+    | rgbd      | (B, 4, H, W)       | top-down RGB-D (or rotated windows of it)         |
+    | text      | (B, D)             | sentence embedding                                |
+    | clip_grid | (B, D_clip, m, n)  | dense CLIP patch features on the same area, any resolution |
+    | return    | (B, C, H/s, W/s)   | logits or features                                |
     """
 
     def __init__(self, c: BaselineConfig, out_channels: int):
         super().__init__()
-        width = c.unet_widths[0]
         self.spatial = UNet(4, out_channels, c.unet_widths, 0, 0, c.map_stride)
+        levels = tuple(reversed(c.unet_widths))  # decoder widths, bottleneck first
+        width = levels[0]
         self.clip_proj = nn.Conv2d(c.clip_dim, width, 1)
-        self.text_proj = nn.Linear(c.text_dim, width)
-        self.refine = nn.Sequential(conv_block(width, width), nn.Conv2d(width, out_channels, 1))
+        self.decoder = nn.ModuleList(conv_block(w_in + w, w) for w_in, w in zip((width,) + levels[:-1], levels))
+        self.text_proj = nn.ModuleList(nn.Linear(c.text_dim, w) for w in levels)
+        self.head = nn.Conv2d(levels[-1], out_channels, 1)
 
     def forward(self, rgbd: torch.Tensor, text: torch.Tensor, clip_grid: torch.Tensor) -> torch.Tensor:
-        spatial = self.spatial(rgbd)  # (B, C, h, w)
-        sem = self.clip_proj(clip_grid) * self.text_proj(text)[:, :, None, None]  # (B, w, m, n)
-        sem = F.interpolate(sem, size=spatial.shape[-2:], mode="bilinear", align_corners=False)
-        return spatial + self.refine(sem)
+        laterals = []
+        spatial = self.spatial(rgbd, decoder=laterals)  # (B, C, h, w); laterals coarse -> fine
+        sem = self.clip_proj(clip_grid)
+        for block, proj, lateral in zip(self.decoder, self.text_proj, laterals):
+            sem = F.interpolate(sem, size=lateral.shape[-2:], mode="bilinear", align_corners=False)
+            sem = block(torch.cat([sem, lateral], 1)) * proj(text)[:, :, None, None]
+        return spatial + self.head(sem)
 
 
 def check_clip_grid(clip_grid: torch.Tensor, batch: int, clip_dim: int) -> None:
@@ -181,8 +227,14 @@ def check_clip_grid(clip_grid: torch.Tensor, batch: int, clip_dim: int) -> None:
 class CLIPortPick(nn.Module):
     """CLIPort attention: the two-stream map is the pick map (one bin, as the released agent).
 
-    Differs from GEM in: no relevancy map and no kernel; CLIP enters as dense patch features fused
-    into a second stream (not as a relevancy map); a single pick angle.
+    Differs from GEM in: no relevancy map and no kernel; CLIP enters as dense patch features
+    decoded by a second stream (not as a relevancy map); a single pick angle.
+
+    Differs from the original CLIPort in: the spatial stream is a stride-2 UNet with (8, 16, 32)
+    channels, not a ResNet at full resolution; the semantic stream decodes the kit's dense CLIP
+    grid (tiny-sim patch embeddings spread to pixels and pooled to 1/4, ``training.data.dense_clip``)
+    with three decoder layers instead of CLIP ResNet50's feature pyramid (tiny-sim is a ViT and
+    has none); sizes for the CPU, as GEM's.
     """
 
     def __init__(self, config: BaselineConfig | None = None):
@@ -214,13 +266,19 @@ class CLIPortPick(nn.Module):
 
 
 class CLIPortPlace(nn.Module):
-    """CLIPort transport: two-stream key correlated with rotated crops of a two-stream query map.
+    """CLIPort transport: two-stream key correlated with the query stream on rotated crops.
 
-    The original CLIPort crops the input before the query network; here the query map is cropped
-    after it, as GEM does, because the coarse CLIP grid cannot be rotated with the crop cheaply.
+    As the original, the crop comes before the query network: the RGB-D window at the pick and
+    the dense CLIP window over the same area are rotated n times together and the query two-stream
+    network runs on each; the centre k x k cells of its output are the kernel of that bin.
 
     Differs from GEM in: no relevancy map; both feature maps come from two-stream (RGB-D + dense
-    CLIP) encoders instead of UNets with text at the bottleneck.
+    CLIP) encoders instead of UNets with text at the bottleneck; n query passes.
+
+    Differs from the original CLIPort in: the streams (see ``CLIPortPick``); n = 16, not 36; a
+    22 px kernel from a 41 px window instead of a 64 px crop; the original re-encodes the rotated
+    RGB crop with CLIP, here the precomputed dense grid is cropped and rotated (1/4 resolution,
+    11 x 11 cells), so no CLIP forward pass runs inside training.
     """
 
     def __init__(self, config: BaselineConfig | None = None):
@@ -237,9 +295,16 @@ class CLIPortPlace(nn.Module):
 
     def kernel(self, rgbd: torch.Tensor, text: torch.Tensor, clip_grid: torch.Tensor,
                pick_uv: torch.Tensor) -> torch.Tensor:
+        """(B, n, C, k, k): the query streams on the n rotated RGB-D and dense CLIP windows at the picks."""
         c = self.config
-        query = self.query_net(rgbd, text, clip_grid)
-        return crop_rotation_stack(query, feature_pixel(pick_uv.long(), c.map_stride), c.crop_size, c.n_rotations)
+        B, n, H = rgbd.shape[0], c.n_rotations, rgbd.shape[-2]
+        size = window_size(c.crop_size, c.map_stride)
+        f = H // clip_grid.shape[-2]  # dense grid stride in action pixels (4 in training)
+        windows = rotated_windows(rgbd, pick_uv.long(), size, n)
+        clip_windows = rotated_windows(clip_grid, torch.div(pick_uv.long(), f, rounding_mode="floor"),
+                                       math.ceil(size / f) | 1, n)  # odd, covers the RGB-D window
+        query = self.query_net(windows.flatten(0, 1), text.repeat_interleave(n, 0), clip_windows.flatten(0, 1))
+        return window_kernels(query, B, n, c.crop_size)
 
     def correlate(self, features: torch.Tensor, kernels: torch.Tensor, upsample: bool = True) -> torch.Tensor:
         logits = rotation.correlate(features, kernels, self.config.correlation)

@@ -57,7 +57,8 @@ class PlaceConfig(ConfigBase):
     unet_widths: tuple[int, ...] = (8, 16, 32)
     """Channels per level of both UNets, finest first. The query UNet runs on 4 turns of a 41 x 41
     window per sample: a GEM training step at batch 8 (``benchmarks/bench_models.py``, 1 thread)
-    took 0.38 CPU-s, against 0.47 with the old whole-scene query UNet, same machine and load."""
+    took 0.38 CPU-s, against 0.47 with the old whole-scene query UNet (load average 2 on 2 cores;
+    0.59 against 0.56 at load 6)."""
     text_channels: int = 16
     """Width of the projected text at each UNet bottleneck."""
     map_stride: int = 2
@@ -73,6 +74,12 @@ class PlaceConfig(ConfigBase):
 def crop_margin(k: int) -> int:
     """e: extra cells on each side so the corners of a rotated k window stay inside the big disk."""
     return math.ceil((math.sqrt(2) - 1) / 2 * k) + 2
+
+
+def window_size(k: int, stride: int) -> int:
+    """P, the odd side in action pixels of the image window whose stride-s features are k + 2e cells
+    with the centre cell on the window's centre pixel: s (k + 2e) - s + 1."""
+    return stride * (k + 2 * crop_margin(k)) - stride + 1
 
 
 def crop_windows(x: torch.Tensor, centres: torch.Tensor, size: int) -> torch.Tensor:
@@ -157,8 +164,7 @@ class PlaceModule(nn.Module):
     def window_px(self) -> int:
         """P, side of the RGB-D window the query network sees (odd): s (k + 2e) - s + 1 action pixels,
         so the stride-s stem maps it to k + 2e cells whose centre cell sits on the pick pixel."""
-        c = self.config
-        return c.map_stride * (c.crop_size + 2 * crop_margin(c.crop_size)) - c.map_stride + 1
+        return window_size(self.config.crop_size, self.config.map_stride)
 
     def kernel(self, rgbd: torch.Tensor, text: torch.Tensor, pick_uv: torch.Tensor) -> torch.Tensor:
         """(B, n, C, k, k): psi of the RGB-D window around the pick pixels (B, 2) (row, col), steered.

@@ -63,13 +63,15 @@ class UNet(nn.Module):
         self.head = nn.Conv2d(widths[0], out_channels, 1)
         self.to(memory_format=torch.channels_last)  # oneDNN runs these small-channel convs ~2x faster NHWC
 
-    def forward(self, x: torch.Tensor, text: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, text: torch.Tensor | None = None,
+                decoder: list | None = None) -> torch.Tensor:
         """
-        | Symbol | Shape               | Description                                |
-        |--------|---------------------|--------------------------------------------|
-        | x      | (B, C_in, H, W)     | input image; H, W multiples of downsampling |
-        | text   | (B, D) or None      | sentence embedding (required iff text_dim) |
-        | return | (B, C, H/s, W/s)    | features, s = out_stride                   |
+        | Symbol  | Shape               | Description                                |
+        |---------|---------------------|--------------------------------------------|
+        | x       | (B, C_in, H, W)     | input image; H, W multiples of downsampling |
+        | text    | (B, D) or None      | sentence embedding (required iff text_dim) |
+        | decoder | list or None        | if given, receives the bottleneck and every decoder level's output, coarse first (the CLIPort laterals) |
+        | return  | (B, C, H/s, W/s)    | features, s = out_stride                   |
         """
         if (text is None) != (self.text_proj is None):
             raise ValueError("this UNet was built with text_dim="
@@ -85,6 +87,10 @@ class UNet(nn.Module):
             t = self.text_proj(text)[:, :, None, None].expand(-1, -1, *h.shape[-2:])
             h = torch.cat([h, t], 1)  # text on every bottleneck pixel (Sec. III-B)
         h = self.bottleneck(h)
+        if decoder is not None:
+            decoder.append(h)
         for block, skip in zip(self.up, reversed(skips)):
             h = block(torch.cat([F.interpolate(h, size=skip.shape[-2:], mode="nearest"), skip], 1))
+            if decoder is not None:
+                decoder.append(h)
         return self.head(h)

@@ -11,9 +11,9 @@ treat them alike. A policy only says how to get its two maps from a batch (keys 
 
 | policy | pick map | place map | extra input |
 |---|---|---|---|
-| ``gem`` | language steerable kernel on UNet features x R^pick | rotated pick crop of features x R^place | relevancy |
+| ``gem`` | language steerable kernel on UNet features x R^pick | key x R^place, kernel from the RGB-D window at the pick | relevancy |
 | ``transporter-lan`` | UNet(o, l) logits, one bin | query UNet on n rotated RGB-D crops | - |
-| ``cliport`` | two-stream (RGB-D + dense CLIP) logits, one bin | two-stream key and query | dense CLIP |
+| ``cliport`` | two-stream (RGB-D + dense CLIP) logits, one bin | two-stream key; query on n rotated windows | dense CLIP |
 """
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ class Policy(nn.Module):
 
 
 class GemPolicy(Policy):
-    """GEM: ``PickModule`` (language steerable kernel) + ``PlaceModule`` (rotated pick crop)."""
+    """GEM: ``PickModule`` (language steerable kernel) + ``PlaceModule`` (kernel from the pick window)."""
 
     kind = "gem"
     needs_relevancy = True
