@@ -46,9 +46,11 @@ class TrainConfig(ConfigBase):
     then ends on small steps instead of stopping mid-stride at the full rate.
     select_every: every this many steps (0 = off), score the policy in the simulator on
     ``select_episodes`` val episodes per task (``Trainer``'s ``scorer``) and keep the best; the
-    finished checkpoint then holds the best weights and the curve. Cost: one evaluation episode per
-    val episode (put-block-in-bowl: about 3 s each on one core), e.g. 4 checks x 4 episodes ~ 1 min
-    on a 10-minute run. select_episodes: val episodes per task and check."""
+    finished checkpoint then holds the best weights and the curve. Cost, measured on
+    put-block-in-bowl with 4 val episodes and an untrained GEM (which uses every step of each
+    episode's budget): 9 CPU-s per check on one thread (21 s wall at load average 6 on 2 cores), so
+    select_every=200 adds about 40 CPU-s to an 800-step run. select_episodes: val episodes per task
+    and check."""
 
     steps: int = 800
     batch_size: int = 8
