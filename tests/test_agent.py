@@ -47,7 +47,8 @@ def one_hot_map(n, uv, i, shape=(320, 160)):
 
 def test_labels_round_trip_to_the_oracles_action(episodes, extractor):
     """label (pixel, bin) -> one-hot maps -> maps_to_action gives the oracle's poses back: xy within
-    half a cell diagonal, yaw within half a bin, and the place yaw keeps the pick yaw's offset."""
+    half a cell diagonal, the pick yaw within half a bin, and the object's turn (place yaw - pick
+    yaw) within half a bin (the place yaw itself adds both bins' rounding)."""
     examples = examples_from_episodes(episodes, extractor, progress=False)
     n, cell = 16, 0.003125
     for ex, action in zip(examples, [a for ep in episodes for a in ep.actions]):
@@ -58,8 +59,10 @@ def test_labels_round_trip_to_the_oracles_action(episodes, extractor):
                                  obs_height)
         for got, want in ((decoded.pick, action.pick), (decoded.place, action.place)):
             assert np.hypot(*(np.array(got.position[:2]) - want.position[:2])) <= cell / np.sqrt(2) + 1e-9
-            err = (got.yaw - want.yaw + np.pi) % (2 * np.pi) - np.pi
-            assert abs(err) <= np.pi / n + 1e-6, (got, want)
+        turn = lambda a: a.place.yaw - a.pick.yaw
+        for err in (decoded.pick.yaw - action.pick.yaw, turn(decoded) - turn(action)):
+            err = (err + np.pi) % (2 * np.pi) - np.pi
+            assert abs(err) <= np.pi / n + 1e-6, (decoded, action)
         assert abs(decoded.pick.position[2] - action.pick.position[2]) < 0.01  # height from the heightmap
 
 

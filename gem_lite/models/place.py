@@ -20,7 +20,8 @@ Measured (``tests/test_equivariance.py``):
   pick by 90 degrees rolls the place logits by exactly -n/4 bins wherever the key network cannot
   see the window (relative error < 1e-4); the old design (crop of a whole-scene query map) fails it.
 * the head (key map, kernel stack, correlation) on given feature maps: exact for 90 degrees on both
-  sides, argmax within 1.5 px and 1 bin at 30 degrees (``check_place_equivariance``).
+  sides (< 1e-4); at 30 degrees >= 90 % of the argmaxes follow within 1.5 px and 1 bin, on both
+  sides (``check_place_equivariance``).
 The place side of the whole module (moving the placement) is exact only for translations: the key
 UNet is a plain CNN (as in the paper).
 

@@ -98,32 +98,28 @@ def examples_from_episodes(episodes: list[Episode], extractor, relevancy: bool =
             obs = episode.observation(t)
             inputs, _ = observation_inputs(obs, instruction, task, extractor, relevancy, dense)
             grid = obs.top_down.grid
-            sample = TopDownSample(inputs["rgbd"], inputs["relevancy"], np.array(grid.xy_to_pix(*action.pick.position[:2])),
+            pick_uv = np.array(grid.xy_to_pix(*action.pick.position[:2]))
+            seg = obs.top_down.segmentation
+            sample = TopDownSample(inputs["rgbd"], inputs["relevancy"], pick_uv,
                                    np.array(grid.xy_to_pix(*action.place.position[:2])), float(action.pick.yaw),
                                    float(wrap_angle(action.place.yaw - action.pick.yaw)),
-                                   torch.from_numpy(obs.top_down.segmentation.astype(np.int64)), inputs.get("dense"),
-                                   pick_symmetry(episode, t, obs.top_down.segmentation, sample_uv(grid, action)))
+                                   torch.from_numpy(seg.astype(np.int64)), inputs.get("dense"),
+                                   pick_symmetry(episode, t, int(seg[tuple(pick_uv)])))
             examples.append(Example(sample, inputs["text"], (task, episode.seed, t)))
     return examples
 
 
-def sample_uv(grid, action) -> tuple[int, int]:
-    """The (row, column) cell of an action's pick."""
-    u, v = grid.xy_to_pix(*action.pick.position[:2])
-    return int(u), int(v)
-
-
-def pick_symmetry(episode: Episode, t: int, segmentation: np.ndarray, pick_uv: tuple[int, int]) -> float:
-    """Shape symmetry (rad) of the object picked at step t: the goal's ``pick_symmetries`` of the body
-    under the pick cell (or the common value when every goal object shares it). Episodes recorded
-    before the field existed, or a pick off every goal object, give 2 pi: the one demonstrated bin."""
+def pick_symmetry(episode: Episode, t: int, body: int) -> float:
+    """Shape symmetry (rad) of the object picked at step t: the goal's ``pick_symmetries`` entry of
+    ``body`` (the body under the pick cell), or the common value when every goal object shares it.
+    Episodes recorded before the field existed, or a pick off every goal object, give 2 pi: the
+    one demonstrated bin."""
     symmetries = episode.meta.get("pick_symmetries", [])
     if t >= len(symmetries) or not symmetries[t]:
         return 2 * np.pi
     values = symmetries[t]
     if len(set(values)) == 1:
         return float(values[0])
-    body = int(segmentation[pick_uv])
     bodies = episode.meta["pick_bodies"][t]
     return float(values[bodies.index(body)]) if body in bodies else 2 * np.pi
 
