@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .io import atomic_write_json
+from .perception.action import Action
 from .sim.colors import UNSEEN_MEANING
-from .sim.primitives import Action
 from .sim.rollout import collect
 from .training.run import TrainSpec, evaluate_checkpoint, train
 from .training.trainer import TrainConfig

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from gem_lite.perception.action import Action, Pose
 from gem_lite.perception.geometry import DEFAULT_GRID, Grid, bin_to_yaw, wrap_angle, yaw_to_bin
 
 from .core import feature_pixel
@@ -48,18 +49,16 @@ def symmetric_bins(yaw: torch.Tensor, symmetry: torch.Tensor, n: int) -> torch.T
     + j * symmetry (j = 0 .. 2 pi / symmetry - 1); symmetry 0 (round) marks all n bins.
 
     For symmetries that are not a whole number of bins (72 deg at n = 16) each equivalent yaw
-    marks its nearest bin, as ``geometry.yaw_to_bin``.
+    marks its nearest bin (``geometry.yaw_to_bin``).
     """
-    bin_size = 2 * math.pi / n
-    mask = torch.zeros(len(yaw), n, dtype=torch.bool)
-    for b, (y, s) in enumerate(zip(yaw.tolist(), symmetry.tolist())):
-        if s <= 0:
-            mask[b] = True
-            continue
-        copies = max(1, round(2 * math.pi / s))
-        for j in range(copies):
-            mask[b, round(((y + j * s) % (2 * math.pi)) / bin_size) % n] = True
-    return mask.to(yaw.device)
+    round_ = symmetry <= 0
+    copies = torch.where(round_, torch.ones_like(symmetry), torch.round(2 * math.pi / symmetry.clamp_min(1e-9)))
+    j = torch.arange(n, device=yaw.device, dtype=yaw.dtype)  # at most n distinct copies matter
+    yaws = yaw[:, None] + j * torch.where(round_, torch.zeros_like(symmetry), symmetry)[:, None]  # (B, n)
+    bins = yaw_to_bin(yaws, n)
+    bins = torch.where(j < copies[:, None], bins, bins[:, :1])  # copies beyond 2 pi / s repeat copy 0
+    mask = torch.zeros(len(yaw), n, dtype=torch.bool, device=yaw.device).scatter_(1, bins, True)
+    return mask | round_[:, None]
 
 
 def action_map_loss(logits: torch.Tensor, target_uv: torch.Tensor, target_bin: torch.Tensor,
@@ -143,14 +142,12 @@ def pose_to_action(xyz, yaw: float, n: int, grid: Grid = DEFAULT_GRID, pick_yaw:
 
 
 def maps_to_action(pick_logits: torch.Tensor, place_logits: torch.Tensor, heightmap: np.ndarray,
-                   grid: Grid = DEFAULT_GRID):
+                   grid: Grid = DEFAULT_GRID) -> Action:
     """(n, H, W) pick and place maps of one sample -> the simulator's ``Action`` (two tool poses).
 
     The place map's bins are delta = yaw_place - yaw_pick, so the place yaw adds the pick yaw;
     the simulator turns the held object by exactly ``place.yaw - pick.yaw``.
     """
-    from gem_lite.sim.primitives import Action, Pose  # here, so importing the models never loads the simulator
-
     u, v, i = decode_action(pick_logits)
     pick_xyz, pick_yaw = pick_pose(u, v, i, heightmap, pick_logits.shape[0], grid)
     u, v, i = decode_action(place_logits)

@@ -20,8 +20,9 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ..config import ConfigBase
 from . import rotation
-from .core import ConfigBase, check_inputs, to_action_grid
+from .core import check_inputs, to_action_grid
 from .place import crop_windows, window_size
 from .rotation import check_kernel_size, check_n_rotations, soft_disk_mask
 from .unet import UNet, conv_block

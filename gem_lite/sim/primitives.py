@@ -18,6 +18,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..config import ConfigBase
+from ..perception.action import Action
 from .robot import wrists_near
 
 FLOOR = -0.01
@@ -25,42 +27,7 @@ FLOOR = -0.01
 
 
 @dataclass(frozen=True)
-class Pose:
-    """A suction tool pose: position (3,) metres in the world frame and yaw (rad) about world z."""
-
-    position: tuple[float, float, float]
-    yaw: float = 0.0
-
-    def to_dict(self) -> dict:
-        return {"position": [float(v) for v in self.position], "yaw": float(self.yaw)}
-
-    @staticmethod
-    def from_dict(d: dict) -> "Pose":
-        return Pose(tuple(d["position"]), float(d["yaw"]))
-
-
-@dataclass(frozen=True)
-class Action:
-    """One step: where to pick and where to place (tool poses).
-
-    Pick-and-place: the object turns with the tool, its yaw changes by ``place.yaw - pick.yaw``.
-    Push: ``pick`` is the push start and ``place`` the push end; z and both yaws are ignored (the
-    push runs at a fixed height and the spatula always faces the push direction).
-    """
-
-    pick: Pose
-    place: Pose
-
-    def to_dict(self) -> dict:
-        return {"pick": self.pick.to_dict(), "place": self.place.to_dict()}
-
-    @staticmethod
-    def from_dict(d: dict) -> "Action":
-        return Action(Pose.from_dict(d["pick"]), Pose.from_dict(d["place"]))
-
-
-@dataclass(frozen=True)
-class PickPlaceConfig:
+class PickPlaceConfig(ConfigBase):
     """approach: height above the pick/place point where the descents start (benchmark 0.32 m).
     lift: height of the lift after pick and the approach before place (benchmark 0.32; align-rope
     uses 0.02). descend_step: metres per descent step (benchmark 1 mm). speed: rad per physics step.
@@ -151,7 +118,7 @@ def pick_place(env, action: Action, config: PickPlaceConfig = PickPlaceConfig())
 
 
 @dataclass(frozen=True)
-class PushConfig:
+class PushConfig(ConfigBase):
     """The benchmark's push. height: tip z during the push (m). start_back / end_back: the start
     is moved this far backwards along the push direction (so the blade lands behind what it should
     push) and so is the end (so the push stops short). above: z of the approach and retreat (m).

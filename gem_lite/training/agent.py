@@ -15,11 +15,11 @@ import numpy as np
 import torch
 
 from ..models import Ablation, maps_to_action
-from ..relevancy.backends import load_backend
+from ..clip.backends import load_backend
 from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
 from ..relevancy.language import parse_instruction
 from ..relevancy.visual import CropDatabase
-from ..sim.primitives import Action
+from ..perception.action import Action
 from ..sim.tasks import make_task
 from .data import phrase_inputs
 from .policies import Policy, policy_from_description
@@ -126,7 +126,7 @@ def load_agent(path: str | Path, device: str = "cpu", backend=None) -> Agent:
     if backend.name != state["policy"]["backend"]:
         raise CheckpointMismatchError(f"{path} was trained with relevancy backend {state['policy']['backend']!r}, "
                                       f"not {backend.name!r}")
-    extractor = RelevancyExtractor(backend, RelevancyConfig(**run["relevancy"]), database_from_state(run["database"]))
+    extractor = RelevancyExtractor(backend, RelevancyConfig.from_dict(run["relevancy"]), database_from_state(run["database"]))
     return Agent(policy, extractor, tuple(run["tasks"]))
 
 
