@@ -59,8 +59,8 @@ class PlaceConfig(ConfigBase):
     unet_widths: tuple[int, ...] = (8, 16, 32)
     """Channels per level of both UNets, finest first. The query UNet runs on 4 turns of a 41 x 41
     window per sample: a GEM training step at batch 8 (``benchmarks/bench_models.py``, 1 thread)
-    took 0.38 CPU-s, against 0.47 with the old whole-scene query UNet (load average 2 on 2 cores;
-    0.59 against 0.56 at load 6)."""
+    took 0.38 CPU-s, against 0.43 with the old whole-scene query UNet (same run, load average 3.5
+    on 2 cores)."""
     text_channels: int = 16
     """Width of the projected text at each UNet bottleneck."""
     map_stride: int = 2
