@@ -22,8 +22,8 @@ from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes
 from ..sim.rollout import EvalResult, collect, evaluate
 from ..sim.tasks import make_task
 from ..sim.env import Environment
-from .agent import Agent, database_to_state, load_agent, relevancy_config
-from .data import examples_from_episodes
+from .agent import Agent, load_agent
+from .data import examples_from_episodes, relevancy_config
 from .policies import make_policy
 from .trainer import TrainConfig, Trainer
 
@@ -95,7 +95,7 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
     val_examples = examples_from_episodes(val_eps, extractor, **needs)
 
     run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
-           "train_seeds": [ep.seed for ep in train_eps], "database": database_to_state(database)}
+           "train_seeds": [ep.seed for ep in train_eps], "database": None if database is None else database.to_state()}
     scorer = val_scorer(extractor, spec.tasks, config.select_episodes, progress) if config.select_every else None
     trainer = Trainer(policy, examples, config, val_examples, out, run, device, scorer)
     if trainer.resume() and progress:
