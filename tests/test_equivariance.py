@@ -10,9 +10,9 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from gem_lite.models import (Ablation, PickModule, PlaceModule, check_equivariance, decode_action, rotation,
-                             rotation_stack, scenes, small_pick_config, small_place_config, soft_disk_mask,
-                             track_argmax, with_angle_offset)
+from gem_lite.models import (Ablation, PickConfig, PickModule, PlaceConfig, PlaceModule, check_equivariance,
+                             decode_action, rotation, rotation_stack, scenes, small_pick_config, small_place_config,
+                             soft_disk_mask, track_argmax, with_angle_offset)
 from gem_lite.models.rotation import rotation_angles
 
 torch.set_num_threads(2)
@@ -189,3 +189,117 @@ def test_angle_offset_mutant_rolls_the_stack_and_fails_only_the_absolute_test():
     assert good.passed()
     assert bad.c4_error < 1e-4 and bad.success >= 0.9  # relative measures cannot see it
     assert bad.absolute_bin_within1 < 0.5 and not bad.passed()
+
+
+# ---- Eq. 5, pick side, for the whole place module (networks included, untrained) ------------------
+def toy_observation(rng, pick, shape=(320, 160)) -> torch.Tensor:
+    """(1, 4, H, W) RGB-D: grey floor, eight random boxes, and a chiral L-shaped object on the pick pixel."""
+    H, W = shape
+    x = torch.zeros(1, 4, H, W)
+    x[:, :3] = 0.3
+    for _ in range(8):
+        u, v = rng.integers(0, H - 12), rng.integers(0, W - 12)
+        a, b = rng.integers(6, 14, 2)
+        x[0, :3, u:u + a, v:v + b] = torch.from_numpy(rng.uniform(0, 1, (3, 1, 1))).float()
+        x[0, 3, u:u + a, v:v + b] = float(rng.uniform(0.01, 0.05))
+    u, v = pick
+    x[0, :3, u - 6:u + 7, v - 3:v + 4] = torch.tensor([0.9, 0.1, 0.1])[:, None, None]
+    x[0, 3, u - 6:u + 7, v - 3:v + 4] = 0.04
+    x[0, :3, u + 3:u + 7, v + 3:v + 9] = torch.tensor([0.1, 0.1, 0.9])[:, None, None]
+    x[0, 3, u + 3:u + 7, v + 3:v + 9] = 0.02
+    return x
+
+
+def old_kernel(self, rgbd, text, pick_uv):
+    """The previous design: the query UNet on the whole scene, then a rotated crop of its features."""
+    from gem_lite.models.core import feature_pixel
+    from gem_lite.models.place import crop_rotation_stack
+    c = self.config
+    return crop_rotation_stack(self.query_net(rgbd, text), feature_pixel(pick_uv.long(), c.map_stride),
+                               c.crop_size, c.n_rotations)
+
+
+def pick_side_module_error(model: PlaceModule, seed: int, pick=(50, 80)) -> tuple[float, float]:
+    """(logits error far from the pick, kernel error) when the RGB-D window about the pick turns 90 deg.
+
+    Expected: the place logits and the kernel stack roll by -n/4 (new bin i = old bin i + n/4). The logits are compared
+    on native rows >= 80 (action rows >= 160), over 100 px from the pick: outside what the key
+    UNet and the correlation can see of the window, so the key there is unchanged.
+    """
+    rng = np.random.default_rng(seed)
+    torch.manual_seed(seed)
+    rgbd = toy_observation(rng, pick)
+    text = F.normalize(torch.randn(1, model.config.text_dim), dim=-1)
+    relevancy = torch.rand(1, 320, 160)
+    u, v = pick
+    h = model.window_px // 2
+    turned = rgbd.clone()
+    turned[..., u - h:u + h + 1, v - h:v + h + 1] = rotation.rot90(rgbd[..., u - h:u + h + 1, v - h:v + h + 1], 1)
+    uv, q = torch.tensor([pick]), model.config.n_rotations // 4
+    with torch.no_grad():
+        A0, A1 = (model.logits(x, text, relevancy, uv)[..., 80:, :] for x in (rgbd, turned))
+        K0, K1 = (model.kernel(x, text, uv) for x in (rgbd, turned))
+    expect = torch.roll(A0, -q, 1)
+    kernel_error = float((K1 - torch.roll(K0, -q, 1)).norm() / K0.norm())
+    return float((A1 - expect).norm() / expect.norm()), kernel_error
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_place_module_pick_side_exact_quarter_turn(seed):
+    torch.manual_seed(seed)
+    model = PlaceModule(PlaceConfig())  # the default (trained) configuration, untrained weights
+    logits_error, kernel_error = pick_side_module_error(model, seed)
+    assert logits_error < 1e-4 and kernel_error < 1e-4
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_place_module_check_rejects_crop_after_network(monkeypatch, seed):
+    monkeypatch.setattr(PlaceModule, "kernel", old_kernel)
+    torch.manual_seed(seed)
+    logits_error, kernel_error = pick_side_module_error(PlaceModule(PlaceConfig()), seed)
+    assert logits_error > 5e-4 and kernel_error > 1e-3  # >= 5x the thresholds of the same measures
+
+
+# ---- Eq. 4 on a re-rendered scene: only the picked object turns ----------------------------------
+def centred_features(top) -> torch.Tensor:
+    """(1, 4, H, W) RGB-D minus the floor (per-channel median), heights in dm like the colours."""
+    x = torch.from_numpy(top.rgbd()).permute(2, 0, 1).float()
+    x[3] *= 10
+    return (x - x.flatten(1).median(1).values[:, None, None])[None]
+
+
+@pytest.mark.parametrize("seed", [10001, 10005])
+def test_turning_only_the_picked_mug_rolls_the_exact_pick_head_and_the_oracle_label(env, seed):
+    """The exact head: a steerable kernel made of the mug's own template, correlated with features
+    that are rotation-equivariant by construction (the centred RGB-D), gated by a perfect R^pick
+    (a disk about the mug, which turning the mug leaves unchanged). The scene is re-rendered with
+    only the mug turned by q quarter turns about its origin."""
+    import pybullet as p
+
+    from gem_lite.perception.geometry import yaw_to_bin, yaw_to_quat
+    from gem_lite.sim.oracle import oracle_action
+    from gem_lite.sim.tasks.pick_object_part_in_box import MUG_SPAWN_RADIUS
+
+    n, k = 16, 41
+    model = PickModule(PickConfig(n_rotations=n, kernel_size=k, feature_channels=4, map_stride=1, unet_widths=(8, 8)))
+    env.reset("pick-object-part-in-box-seen-colors", seed, "test")
+    mug = env.task.goals[0].objects[0]
+    pos, quat = p.getBasePositionAndOrientation(mug, physicsClientId=env.client)
+    yaw = p.getEulerFromQuaternion(quat)[2]
+    top = env.oracle_top_down()
+    u, v = (int(a) for a in top.grid.xy_to_pix(pos[0], pos[1]))
+    rows, cols = np.mgrid[0:top.grid.shape[0], 0:top.grid.shape[1]]
+    relevancy = torch.from_numpy(np.hypot(rows - u, cols - v) * top.grid.pixel_size <= MUG_SPAWN_RADIUS + 0.01)
+    template = F.pad(centred_features(top), (k // 2,) * 4)[..., u:u + k, v:v + k]
+    stack = model.kappa.steer(template - template.mean((-1, -2), keepdim=True))
+    results = []
+    for q in range(4):
+        p.resetBasePositionAndOrientation(mug, pos, yaw_to_quat(yaw + q * math.pi / 2), physicsClientId=env.client)
+        top = env.oracle_top_down()
+        with torch.no_grad():
+            A = model.correlate(centred_features(top) * relevancy, stack)[0]
+        uu, vv, i = decode_action(A)
+        results.append((i, int(top.segmentation[uu, vv]) == mug, yaw_to_bin(oracle_action(env).pick.yaw, n)))
+    bins, on_mug, labels = zip(*results)
+    assert bins == (0, 4, 8, 12) and all(on_mug)
+    assert [(b - labels[0]) % n for b in labels] == [0, 4, 8, 12]  # the oracle's pick angle turns with the mug

@@ -187,7 +187,49 @@ def test_baselines_share_the_gem_method_order():
     for gem, base in [(PickModule, TransporterLanPick), (PickModule, CLIPortPick),
                       (PlaceModule, TransporterLanPlace), (PlaceModule, CLIPortPlace)]:
         assert names(base) == names(gem) == ["features", "kernel", "correlate", "logits", "forward"]
-        assert base.__doc__.strip().split("\n\n")[-1].strip().startswith("Differs from GEM in:")
+        paragraphs = [t.strip() for t in base.__doc__.strip().split("\n\n")]
+        assert any(t.startswith("Differs from GEM in:") for t in paragraphs)
+        assert paragraphs[-1].startswith("Differs from the original")  # what is still not as published
+
+
+@pytest.mark.parametrize("cls", [TransporterLanPlace, CLIPortPlace])
+def test_baseline_query_sees_only_the_window_at_the_pick(cls):
+    """Crop before the query network: changing the scene outside the 41 px window (and outside the
+    dense cells over it) leaves the kernel unchanged; changing it inside does not."""
+    cfg = BaselineConfig(n_rotations=8)
+    torch.manual_seed(0)
+    place = cls(cfg)
+    g = torch.Generator().manual_seed(1)
+    rgbd, text = torch.rand(1, 4, 320, 160, generator=g), F.normalize(torch.randn(1, D, generator=g), dim=-1)
+    clip_grid = torch.randn(1, 128, 80, 40, generator=g)
+    uv = torch.tensor([[100, 60]])
+    extra = (clip_grid,) if cls is CLIPortPlace else ()
+    far, near = rgbd.clone(), rgbd.clone()
+    far[..., 200:, :] = torch.rand_like(far[..., 200:, :])
+    near[..., 95:105, 55:65] = torch.rand_like(near[..., 95:105, 55:65])
+    with torch.no_grad():
+        k0, k_far, k_near = (place.kernel(x, text, *extra, uv) for x in (rgbd, far, near))
+    assert k0.shape == (1, 8, cfg.feature_channels, cfg.crop_size, cfg.crop_size)
+    assert torch.equal(k0, k_far) and not torch.allclose(k0, k_near)
+
+
+def test_cliport_streams_fuse_language_at_every_decoder_layer_and_take_laterals():
+    from gem_lite.models.baselines import TwoStream
+    cfg = BaselineConfig()
+    net = TwoStream(cfg, 1)
+    assert len(net.text_proj) == len(net.decoder) == len(cfg.unet_widths)
+    calls = []
+    for proj in net.text_proj:
+        proj.register_forward_hook(lambda m, i, o: calls.append(o.shape))
+    lateral_inputs = []
+    for block in net.decoder:
+        block.register_forward_hook(lambda m, i, o: lateral_inputs.append(i[0].shape[1]))
+    rgbd, text, _, _ = inputs(1)
+    with torch.no_grad():
+        net(rgbd, text, torch.randn(1, 128, H // 4, W // 4))
+    assert [c[1] for c in calls] == list(reversed(cfg.unet_widths))  # one text product per decoder layer
+    w = list(reversed(cfg.unet_widths))
+    assert lateral_inputs == [w[0] + w[0], w[0] + w[1], w[1] + w[2]]  # semantic + spatial lateral channels
 
 
 def test_maps_to_simulator_action_and_back():
@@ -298,3 +340,61 @@ def test_forward_is_the_upsampled_native_logits(B):
             native = model.logits(*args)
             assert native.shape[-2:] == (H // 2, W // 2), type(model).__name__
             assert torch.equal(model(*args), to_action_grid(native, 2)), type(model).__name__
+
+
+# ---- pick labels modulo the picked object's symmetry ----------------------------------------------
+def test_symmetric_bins_mark_the_equivalent_yaws():
+    from gem_lite.models import symmetric_bins
+    yaw = torch.tensor([0.1, 0.1, 0.1, 0.0])
+    sym = torch.tensor([math.pi / 2, 2 * math.pi, 0.0, 2 * math.pi / 5])
+    mask = symmetric_bins(yaw, sym, 16)
+    assert torch.nonzero(mask[0]).flatten().tolist() == [0, 4, 8, 12]
+    assert torch.nonzero(mask[1]).flatten().tolist() == [0]
+    assert mask[2].all()
+    assert torch.nonzero(mask[3]).flatten().tolist() == [0, 3, 6, 10, 13]  # 72 deg: nearest bins of 22.5 deg
+
+
+def test_masked_loss_is_minus_log_probability_of_the_set():
+    from gem_lite.models import action_map_loss
+    torch.manual_seed(0)
+    logits = torch.randn(2, 8, 6, 5)
+    mask = torch.zeros(2, 8, dtype=torch.bool)
+    mask[0, [1, 5]] = True
+    mask[1, 3] = True
+    uv = torch.tensor([[4, 2], [10, 9]])  # full-resolution pixels, stride 2
+    p = logits.reshape(2, -1).softmax(1).reshape(2, 8, 6, 5)
+    expect = -(torch.log(p[0, [1, 5], 2, 1].sum()) + torch.log(p[1, 3, 5, 4])) / 2
+    assert torch.allclose(action_map_loss(logits, uv, mask, 2), expect, atol=1e-6)
+    one_hot = action_map_loss(logits, uv, torch.tensor([1, 3]), 2)
+    assert action_map_loss(logits, uv, mask, 2) < one_hot  # the set holds more mass than its first bin
+
+
+@pytest.mark.parametrize("task", ["put-block-in-bowl-seen-colors", "assembling-kits-seq-seen-colors",
+                                  "pick-object-part-in-box-seen-colors"])
+def test_symmetric_pick_labels_round_trip_to_the_oracle_action(env, task):
+    """Every bin of the label set, decoded with the demonstrated place delta, is the oracle's action
+    up to the object's symmetry: the same pick yaw modulo it (within half a bin), and the same turn
+    of the object (place yaw - pick yaw), so the object lands where the oracle puts it."""
+    from gem_lite.models import maps_to_action, pose_to_action, symmetric_bins
+    from gem_lite.sim.oracle import oracle_action
+
+    n = 16
+    obs, info = env.reset(task, 10001, "test")
+    action = oracle_action(env)
+    symmetry = env.task.goals[0].pick_symmetry(0)
+    delta = action.place.yaw - action.pick.yaw
+    mask = symmetric_bins(torch.tensor([action.pick.yaw]), torch.tensor([symmetry]), n)[0]
+    assert int(mask.sum()) == (n if symmetry == 0 else max(1, round(2 * math.pi / symmetry)))
+    pu, pv, _ = pose_to_action(action.pick.position, action.pick.yaw, n)
+    qu, qv, qi = pose_to_action(action.place.position, action.place.yaw, n, pick_yaw=action.pick.yaw)
+    heightmap = obs.top_down.heightmap
+    for b in torch.nonzero(mask).flatten().tolist():
+        pick_map, place_map = torch.zeros(n, 320, 160), torch.zeros(n, 320, 160)
+        pick_map[b, pu, pv], place_map[qi, qu, qv] = 1.0, 1.0
+        decoded = maps_to_action(pick_map, place_map, heightmap)
+        if symmetry > 0:
+            off = (decoded.pick.yaw - action.pick.yaw) % symmetry
+            assert min(off, symmetry - off) <= math.pi / n + 1e-6
+        turn = (decoded.place.yaw - decoded.pick.yaw - delta) % (2 * math.pi)
+        assert min(turn, 2 * math.pi - turn) <= math.pi / n + 1e-6
+        assert np.allclose(decoded.pick.position[:2], action.pick.position[:2], atol=0.0032)

@@ -15,7 +15,7 @@
 | training loss (cross-entropy, native map) | ``module.logits`` + ``action_map_loss``         |
 """
 from .ablations import TABLE_III_ROWS, Ablation, ablation_from_name, ablation_names
-from .actions import action_index, action_map_loss, decode_action, maps_to_action, pick_pose, place_pose, pose_to_action
+from .actions import action_index, action_map_loss, decode_action, maps_to_action, pick_pose, place_pose, pose_to_action, symmetric_bins
 from .baselines import BaselineConfig, CLIPortPick, CLIPortPlace, TransporterLanPick, TransporterLanPlace
 from .equivariance import (AngleOffsetKernel, EquivarianceReport, check_equivariance, check_pick_equivariance,
                            check_place_equivariance, small_pick_config, small_place_config, track_argmax,
@@ -32,4 +32,4 @@ __all__ = ["TABLE_III_ROWS", "Ablation", "AngleOffsetKernel", "BaselineConfig", 
            "check_equivariance", "check_pick_equivariance", "check_place_equivariance", "correlate",
            "crop_rotation_stack", "decode_action", "maps_to_action", "pick_pose", "place_pose", "pose_to_action",
            "rotation_stack", "small_pick_config", "small_place_config", "soft_disk_mask", "steerable_kernel",
-           "track_argmax", "with_angle_offset"]
+           "symmetric_bins", "track_argmax", "with_angle_offset"]

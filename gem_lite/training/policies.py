@@ -11,9 +11,9 @@ A policy only says how to get its two maps from a batch (keys of
 
 | policy | pick map | place map | extra input |
 |---|---|---|---|
-| ``gem`` | language steerable kernel on UNet features x R^pick | rotated pick crop of features x R^place | relevancy |
+| ``gem`` | language steerable kernel on UNet features x R^pick | key x R^place, kernel from the RGB-D window at the pick | relevancy |
 | ``transporter-lan`` | UNet(o, l) logits, one bin | query UNet on n rotated RGB-D crops | - |
-| ``cliport`` | two-stream (RGB-D + dense CLIP) logits, one bin | two-stream key and query | dense CLIP |
+| ``cliport`` | two-stream (RGB-D + dense CLIP) logits, one bin | two-stream key; query on n rotated windows | dense CLIP |
 """
 from __future__ import annotations
 
@@ -22,7 +22,8 @@ from torch import nn
 
 from ..errors import InputError
 from ..models import (Ablation, BaselineConfig, CLIPortPick, CLIPortPlace, PickConfig, PickModule, PlaceConfig,
-                      PlaceModule, TransporterLanPick, TransporterLanPlace, action_map_loss, decode_action)
+                      PlaceModule, TransporterLanPick, TransporterLanPlace, action_map_loss, decode_action,
+                      symmetric_bins)
 from ..models.core import to_action_grid
 from ..perception.geometry import yaw_to_bin
 
@@ -53,11 +54,17 @@ class Policy(nn.Module):
 
     def loss(self, batch: dict) -> tuple[torch.Tensor, dict]:
         pc, qc = self.pick.config, self.place.config
-        pick = action_map_loss(self.pick_logits(batch), batch["pick_uv"], yaw_to_bin(batch["pick_yaw"], self.pick_bins),
-                               pc.map_stride)
+        pick = action_map_loss(self.pick_logits(batch), batch["pick_uv"], self.pick_targets(batch), pc.map_stride)
         place = action_map_loss(self.place_logits(batch, batch["pick_uv"]), batch["place_uv"],
                                 yaw_to_bin(batch["place_delta"], qc.n_rotations), qc.map_stride)
         return pick + place, {"pick": pick.item(), "place": place.item()}
+
+    def pick_targets(self, batch: dict) -> torch.Tensor:
+        """(B, n_pick) mask of the pick bins equivalent under the picked object's symmetry
+        (``symmetric_bins``); (B,) demonstrated bins for a batch without ``pick_symmetry``."""
+        if "pick_symmetry" not in batch:
+            return yaw_to_bin(batch["pick_yaw"], self.pick_bins)
+        return symmetric_bins(batch["pick_yaw"], batch["pick_symmetry"], self.pick_bins)
 
     @property
     def pick_bins(self) -> int:
@@ -78,7 +85,7 @@ class Policy(nn.Module):
 
 
 class GemPolicy(Policy):
-    """GEM: ``PickModule`` (language steerable kernel) + ``PlaceModule`` (rotated pick crop)."""
+    """GEM: ``PickModule`` (language steerable kernel) + ``PlaceModule`` (kernel from the pick window)."""
 
     kind = "gem"
     needs_relevancy = True

@@ -13,12 +13,15 @@ Checkpoint (``torch.save`` of plain tensors and dicts; loads with ``weights_only
 | step | optimiser steps done |
 | rng | numpy bit-generator state of the batch sampler |
 | history | list of {step, loss, val_loss} |
+| selection | {"curve": [{step, score}], "best_step", "best_score"}: the simulator validation (``select_every``) |
+| best_model | the state dict of the best-scoring step so far (while training, for resume) |
 | run | the caller's record of the run (``training.run``: tasks, demos, relevancy, crop database) |
 """
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -34,13 +37,21 @@ from .data import Example, make_batch
 class TrainConfig(ConfigBase):
     """steps: optimiser steps. batch_size: examples per step (> 1: no batch-size-1 assumption).
     lr: Adam learning rate (the benchmark's 1e-4 is for 200k steps; few-shot CPU runs need more:
-    GEM on 10 demos scored 83 seen at 1e-3 / 400 steps and 92 at 2e-3 / 800 steps with cosine decay).
+    GEM on 10 demos scored 83 seen at 1e-3 / 400 steps and 92 at 2e-3 / 800 steps with cosine decay;
+    those scores were on test seeds, with the previous place module and oracle: to be re-chosen on val).
     val_every / checkpoint_every: steps between validations and checkpoints (0 = never).
     augment: random SE(2) per example. max_shift: cells. seed: batch order and augmentation.
     grad_clip: max global gradient norm (0 = off); the correlation logits are unnormalised, and
     without clipping a few-example run spikes (loss 1.3 -> 31 in one step, measured at lr 3e-3).
     cosine: decay the learning rate from ``lr`` to 0 over ``steps`` along a half cosine; a short run
-    then ends on small steps instead of stopping mid-stride at the full rate."""
+    then ends on small steps instead of stopping mid-stride at the full rate.
+    select_every: every this many steps (0 = off), score the policy in the simulator on
+    ``select_episodes`` val episodes per task (``Trainer``'s ``scorer``) and keep the best; the
+    finished checkpoint then holds the best weights and the curve. Cost, measured on
+    put-block-in-bowl with 4 val episodes and an untrained GEM (which uses every step of each
+    episode's budget): 9 CPU-s per check on one thread (21 s wall at load average 6 on 2 cores), so
+    select_every=200 adds about 40 CPU-s to an 800-step run. select_episodes: val episodes per task
+    and check."""
 
     steps: int = 800
     batch_size: int = 8
@@ -52,6 +63,8 @@ class TrainConfig(ConfigBase):
     seed: int = 0
     grad_clip: float = 10.0
     cosine: bool = True
+    select_every: int = 0
+    select_episodes: int = 4
 
     def __post_init__(self):
         for name in ("steps", "batch_size"):
@@ -76,11 +89,14 @@ class LossNotFiniteError(GemLiteError, FloatingPointError):
 
 class Trainer:
     """Trains ``policy`` on ``examples``; ``val_examples`` (optional) give the validation loss.
-    run: saved with every checkpoint and compared on resume (a checkpoint of another run is refused)."""
+    run: saved with every checkpoint and compared on resume (a checkpoint of another run is refused).
+    scorer: ``scorer(policy) -> float``, higher is better (the val score in the simulator); called
+    every ``config.select_every`` steps, the best weights are kept (ties: the earlier step)."""
 
     def __init__(self, policy: torch.nn.Module, examples: list[Example], config: TrainConfig = TrainConfig(),
                  val_examples: list[Example] | None = None, checkpoint: str | Path | None = None,
-                 run: dict | None = None, device: str | torch.device = "cpu"):
+                 run: dict | None = None, device: str | torch.device = "cpu",
+                 scorer: Callable[[torch.nn.Module], float] | None = None):
         if not examples:
             raise InputError("no training examples: collect demonstrations first (gem-lite collect)")
         self.device = torch.device(device)
@@ -91,6 +107,12 @@ class Trainer:
         self.rng = np.random.default_rng(config.seed)
         self.step, self.history = 0, []
         self._updating, self._last_loss = False, float("nan")
+        if config.select_every and scorer is None:
+            raise InputError(f"select_every={config.select_every} needs a scorer (the val score in the simulator); "
+                             "training.run.train makes one, or set select_every=0")
+        self.scorer = scorer
+        self.selection: dict = {"curve": [], "best_step": None, "best_score": None}
+        self.best_model: dict | None = None
 
     # ----- loop ------------------------------------------------------------------------------
     def train(self, progress: bool = True) -> list[dict]:
@@ -122,6 +144,8 @@ class Trainer:
                     record["val_loss"] = self.validate()
                     bar.set_postfix(loss=f"{running:.3f}", val=f"{record['val_loss']:.3f}")
                 self.history.append(record)
+                if cfg.select_every and self.step % cfg.select_every == 0:
+                    self.select()
                 if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
                     self.save()
         except _UpdateInterrupted:
@@ -135,8 +159,20 @@ class Trainer:
             raise
         finally:
             bar.close()
+        if self.best_model is not None:  # the finished run keeps its best val checkpoint
+            self.policy.load_state_dict(self.best_model)
         self.save()
         return self.history
+
+    def select(self) -> float:
+        """Score the policy now (``scorer``), record it on the curve and keep it if strictly best."""
+        score = float(self.scorer(self.policy))
+        self.selection["curve"].append({"step": self.step, "score": score})
+        best = self.selection["best_score"]
+        if best is None or score > best:
+            self.selection.update(best_step=self.step, best_score=score)
+            self.best_model = {k: v.detach().clone() for k, v in self.policy.state_dict().items()}
+        return score
 
     def learning_rate(self) -> float:
         """The rate of the next step, a function of the step alone (so resume needs no scheduler state)."""
@@ -183,7 +219,8 @@ class Trainer:
     def state(self) -> dict:
         return {"model": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "config": asdict(self.config), "policy": self.policy.describe(), "step": self.step,
-                "rng": self.rng.bit_generator.state, "history": self.history, "run": self.run}
+                "rng": self.rng.bit_generator.state, "history": self.history, "run": self.run,
+                "selection": self.selection, "best_model": self.best_model}
 
     def save(self) -> Path | None:
         """Write the checkpoint atomically (no-op without a checkpoint path)."""
@@ -218,6 +255,8 @@ class Trainer:
         self.policy.to(self.device)
         self.optimizer.load_state_dict(state["optimizer"])
         self.step, self.history = int(state["step"]), list(state["history"])
+        self.selection = state.get("selection") or self.selection
+        self.best_model = state.get("best_model")
         self.rng.bit_generator.state = state["rng"]
         return True
 
