@@ -366,7 +366,8 @@ def playground(base):
 def test_8_playground_bad_input_leaves_a_usable_scene(playground):
     pg = playground
     assert pg.set_task_seed(TASK, 10001, "test"), pg.error
-    body, pose = pg._base_pose[0], p.getBasePositionAndOrientation(pg._base_pose[0], physicsClientId=pg.env.client)
+    body = pg.info["pick_bodies"][0]
+    pose = p.getBasePositionAndOrientation(body, physicsClientId=pg.env.client)
 
     assert not pg.set_task_seed("put-block-in-bowl-unseen-colors", -1) and "seed must be" in pg.error
     assert pg.task == TASK and pg.env.task.full_name == TASK and pg.env.seed == 10001  # nothing changed
