@@ -7,12 +7,13 @@ oracle, ``relevancy`` computes and scores the maps, ``viz.figures`` draws them.
     oracle_database                 Eq. 2's crop database from oracle episodes run now
     run_relevancy                   one scene: maps, scores, figure, JSON (the CLI subcommand)
 
-For a task and seed ``run_relevancy`` renders the first observation, parses the instruction into (pick, place)
-phrases, computes the maps of paper Sec. III-A and reports, per map, its argmax pixel and whether
-that pixel lies on an object the phrase names (ground truth: the top-down segmentation and the
-env's ``info['pick_bodies']`` / ``info['place_bodies']``). The visual maps need a crop database:
-``--database STEM`` loads one (``CropDatabase.save``), ``--demos N`` builds one from the first
-step of N oracle episodes on train seeds (2 events each, ~1 s per demo), otherwise they are absent and fused = textual.
+For a task and seed ``run_relevancy`` renders the first observation, parses the instruction into
+(pick, place) phrases, computes the maps of paper Sec. III-A and reports, per map, its argmax pixel
+and whether that pixel lies on an object the phrase names (ground truth: the top-down segmentation
+and the env's ``info['pick_bodies']`` / ``info['place_bodies']``). The visual maps need a crop
+database: ``--database STEM`` loads one (``CropDatabase.save``), ``--demos N`` builds one from the
+first step of N oracle episodes on train seeds (2 events each, ~1 s per demo), otherwise they are
+absent and fused = textual.
 
     gem-lite relevancy --task put-block-in-bowl-seen-colors --seed 3 --png rel.png --json rel.json
 """
