@@ -4,8 +4,10 @@
     gem-lite collect --task T --split S --n N --data DIR
     gem-lite oracle --task T --split S --episodes N [--first-seed K] [--json FILE]
     gem-lite replay --data DIR --task T --split S --episode K --html FILE
-    gem-lite train --task T [--task T2 ...] --demos N --data DIR --out CKPT [--model M] [--ablation A] [--steps S]
+    gem-lite train --task T [--task T2 ...] --demos N --data DIR --out CKPT [--model M] [--ablation A] [--views V] [--steps S]
     gem-lite evaluate --ckpt CKPT --task T --split S --episodes N [--first-seed K] [--json FILE] [--html FILE]
+    gem-lite benchmark --table 1|3|5 [--workers N] [--engine local|submitit] [--only-priority K] [--dry-run]
+    gem-lite benchmark --report
     gem-lite quickstart
     gem-lite relevancy ...       gem-lite clip-pretrain ...
 """
@@ -70,7 +72,7 @@ def cmd_train(args) -> None:
     from .training.run import TrainSpec, train
     from .training.trainer import TrainConfig
 
-    spec = TrainSpec(tuple(args.task), args.demos, args.model, args.ablation, args.backend, args.val_demos)
+    spec = TrainSpec(tuple(args.task), args.demos, args.model, args.ablation, args.backend, args.val_demos, args.views)
     config = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed)
     t0 = time.perf_counter()
     trainer = train(spec, args.data, args.out, config, args.device)
@@ -98,6 +100,33 @@ def cmd_evaluate(args) -> None:
         first = result.records[0]
         replay_html(args.task, first["seed"], args.split, [Action.from_dict(a) for a in first["actions"]], args.html)
         print(f"replay of seed {first['seed']}: {args.html}")
+
+
+def cmd_benchmark(args) -> None:
+    from .experiments import pool
+    from .experiments.cells import table_cells
+    from .experiments.report import write_report
+
+    if args.report:
+        print(f"wrote {write_report(args.results)}")
+        return
+    if args.table is None:
+        raise ValueError("give --table 1, 3 or 5 (the cells to run), or --report (the page from the records)")
+    cells = table_cells(args.table, args.only_priority)
+    if args.dry_run:
+        for cell in cells:
+            print(cell.name, " ".join(cell.eval_tasks))
+        print(f"{len(cells)} cells of Table {args.table}")
+        return
+    if args.engine == "local":
+        records = pool.run_local(cells, args.results, args.data, args.jobs, args.workers, args.work, progress=True)
+    else:
+        executor = pool.submitit_executor(Path(args.work) / "submitit", args.cluster, args.workers, args.timeout_min,
+                                          args.partition)
+        records = pool.run_submitit(cells, args.results, args.data, executor, args.workers, args.work)
+    for record in records:
+        print(record["name"], " ".join(f"{t} {s:.1f}" for t, s in record["scores"].items()))
+    print(f"{len(records)} cells done; gem-lite benchmark --report writes {args.results}/README.md")
 
 
 def cmd_quickstart(args) -> None:
@@ -157,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="weights, batch order and augmentation")
     p.add_argument("--val-demos", type=int, default=4, help="validation demos per task (collected on val seeds)")
     p.add_argument("--backend", default="tiny-sim", help="relevancy CLIP backend")
+    p.add_argument("--views", type=int, default=3, choices=(1, 2, 3),
+                   help="camera views of GEM's multi-view relevancy, front first (Table V)")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(func=cmd_train)
 
@@ -170,6 +201,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--html", default=None, help="write a replay of the first episode here")
     p.add_argument("--device", default="cpu")
     p.set_defaults(func=cmd_evaluate)
+
+    from .experiments.cells import TABLES
+    from .experiments.pool import ENGINES
+
+    p = sub.add_parser("benchmark", help="run the paper's Tables I, III, V as cells, or write the results page")
+    p.add_argument("--table", type=int, choices=TABLES, help="the table whose cells to run")
+    p.add_argument("--only-priority", type=int, default=None, metavar="K", help="only cells of priority <= K (1-7)")
+    p.add_argument("--workers", type=int, default=1, help="evaluation worker processes per cell (one core each)")
+    p.add_argument("--jobs", type=int, default=1, help="cells at a time (--engine local)")
+    p.add_argument("--engine", default="local", choices=ENGINES, help="local processes, or submitit (Slurm)")
+    p.add_argument("--cluster", default=None, choices=("slurm", "local"),
+                   help="submitit's cluster (default: Slurm when sbatch is found, else local)")
+    p.add_argument("--partition", default=None, help="Slurm partition (--engine submitit)")
+    p.add_argument("--timeout-min", type=int, default=240, help="time limit of one cell job (--engine submitit)")
+    p.add_argument("--dry-run", action="store_true", help="list the cells, run nothing")
+    p.add_argument("--report", action="store_true", help="regenerate RESULTS/README.md and figures from the records")
+    p.add_argument("--results", default="results", help="records go to RESULTS/cells/")
+    p.add_argument("--data", default="data", help="dataset root (demos are collected here)")
+    p.add_argument("--work", default="runs/benchmark", help="checkpoints and partial evaluations")
+    p.set_defaults(func=cmd_benchmark)
 
     p = sub.add_parser("quickstart", help="the kit's main job on embedded defaults (no network)")
     p.add_argument("--out", default="runs/quickstart", help="output folder")

@@ -132,6 +132,19 @@ class ObservationPatches:
         return self._views
 
 
+VIEW_ORDER = ("front", "left", "right")
+"""The rig's camera views in the order a smaller rig keeps them: the front view first (paper
+Sec. IV, Table V: of the single views, the front one, facing the robot across the table, worked best)."""
+
+
+def first_views(n: int) -> tuple[str, ...] | None:
+    """``RelevancyConfig.view_names`` for relevancy from the first ``n`` of ``VIEW_ORDER``; None (all
+    views, the default config) for all three."""
+    if not 1 <= n <= len(VIEW_ORDER):
+        raise ValueError(f"views must be 1 to {len(VIEW_ORDER)} (of {', '.join(VIEW_ORDER)}), got {n}")
+    return None if n == len(VIEW_ORDER) else VIEW_ORDER[:n]
+
+
 def select_views(obs: Observation, names: tuple[str, ...] | None) -> Observation:
     """The observation restricted to the named camera views (same top-down maps); all if None."""
     if names is None:

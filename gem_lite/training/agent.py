@@ -16,7 +16,7 @@ import torch
 
 from ..models import Ablation, maps_to_action
 from ..relevancy.backends import load_backend
-from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps
+from ..relevancy.extractor import RelevancyConfig, RelevancyExtractor, RelevancyMaps, VIEW_ORDER, first_views
 from ..relevancy.language import parse_instruction
 from ..relevancy.visual import CropDatabase
 from ..sim.primitives import Action
@@ -41,9 +41,11 @@ class Decision:
     action: Action
 
 
-def relevancy_config(ablation: Ablation) -> RelevancyConfig:
-    """The kit's relevancy settings with the Table III relevancy switches of ``ablation`` applied."""
-    return RelevancyConfig(multi_view=ablation.relevancy_views == "multi", use_visual=ablation.use_visual_relevancy)
+def relevancy_config(ablation: Ablation, views: int = len(VIEW_ORDER)) -> RelevancyConfig:
+    """The kit's relevancy settings with the Table III relevancy switches of ``ablation`` applied;
+    views: the multi-view textual map uses the first ``views`` camera views, front first (Table V)."""
+    return RelevancyConfig(multi_view=ablation.relevancy_views == "multi", use_visual=ablation.use_visual_relevancy,
+                           view_names=first_views(views))
 
 
 def task_family(task: str) -> str:

@@ -16,7 +16,7 @@ import torch
 
 from ..models import ablation_from_name
 from ..relevancy.backends import load_backend
-from ..relevancy.extractor import RelevancyExtractor
+from ..relevancy.extractor import VIEW_ORDER, RelevancyExtractor, first_views
 from ..relevancy.visual import database_from_episodes
 from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes
 from ..sim.rollout import EvalResult, collect, evaluate
@@ -32,7 +32,9 @@ class TrainSpec:
     """What to train. tasks: one (single-task) or several (GEM-multi: one model, examples of all
     tasks pooled). n_demos: training demonstrations per task (the first ones by seed). model:
     gem | transporter-lan | cliport. ablation: ``models.ablation_names()`` (GEM only).
-    n_val: validation demonstrations per task (collected on val seeds when missing)."""
+    n_val: validation demonstrations per task (collected on val seeds when missing).
+    views: camera views of GEM's multi-view relevancy, the first ``views`` of
+    ``relevancy.extractor.VIEW_ORDER`` (front first; paper Table V); 3 = all."""
 
     tasks: tuple[str, ...] = ("put-block-in-bowl-seen-colors",)
     n_demos: int = 10
@@ -40,6 +42,7 @@ class TrainSpec:
     ablation: str = "none"
     backend: str = "tiny-sim"
     n_val: int = 4
+    views: int = len(VIEW_ORDER)
 
     def __post_init__(self):
         if not self.tasks:
@@ -48,7 +51,12 @@ class TrainSpec:
             make_task(task)  # unknown names raise, listing the valid ones
         if self.n_demos < 1:
             raise ValueError(f"n_demos must be at least 1, got {self.n_demos}")
-        ablation_from_name(self.ablation)
+        multi_view = ablation_from_name(self.ablation).relevancy_views == "multi"
+        first_views(self.views)  # 1 to 3, else a clear error
+        if self.views != len(VIEW_ORDER) and not (self.model == "gem" and multi_view):
+            raise ValueError(f"views={self.views} sets the camera views of GEM's multi-view relevancy; model "
+                             f"{self.model!r} with ablation {self.ablation!r} reads no per-view relevancy "
+                             f"(leave views at {len(VIEW_ORDER)})")
 
 
 def training_demos(data: str | Path, task: str, n: int) -> list[Episode]:
@@ -83,7 +91,7 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
 
     ablation = ablation_from_name(spec.ablation)
     backend = load_backend(spec.backend, device)
-    rel_config = relevancy_config(ablation)
+    rel_config = relevancy_config(ablation, spec.views)
     database = database_from_episodes(backend, train_eps) if rel_config.use_visual else None
     extractor = RelevancyExtractor(backend, rel_config, database)
 

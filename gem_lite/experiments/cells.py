@@ -1,0 +1,180 @@
+"""The paper's tables as lists of independent cells: one cell = one model trained, then evaluated.
+
+    table_entries(t)  every (row, demos, cell, paper scores) of Table t in {1, 3, 5}
+    table_cells(t)    the distinct cells behind them, in priority order (the order to run them)
+
+A ``Cell`` is the unit of work (collect, train, evaluate 50 test episodes per variant, one record;
+``runner.run_cell``). Tables share cells: Table III's full model and Table V's three-view GEM at 10
+demos are Table I's GEM cell on the same task, measured once.
+
+Seen and unseen colours share their training distribution (``sim.colors.split_colors``: both
+train on the seen colours), so one model trained on the ``-seen-colors`` demos is evaluated on
+both variants, as in ``benchmarks/sample_efficiency.py``.
+
+Priority when the budget is short (lower runs first): 1 GEM at 10 demos on every variant, 2 both
+baselines at 10, 3 GEM-multi at 10, 4 Table III at 10, 5 Table V at 10, 6 everything at 20 demos,
+7 everything at 100.
+
+Deviation, Table V: the kit's CLIPort-style model reads dense CLIP features of the fused top-down
+image, not per-camera relevancy, so the views option cannot reach it; its Table V row is the
+three-view model only (the paper's 1 and 2 views are shown without ours).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+
+from ..models.core import ConfigBase
+from ..relevancy.extractor import VIEW_ORDER
+from ..sim.tasks import TASKS
+from ..training.run import TrainSpec
+from ..training.trainer import TrainConfig
+from .paper import TABLE_I, TABLE_I_DEMOS, TABLE_III, TABLE_III_DEMOS, TABLE_V, TABLE_V_DEMOS
+
+TABLES = (1, 3, 5)
+MODEL_NAMES = {"gem": "GEM", "gem-multi": "GEM-multi", "transporter-lan": "Transporter-Lan", "cliport": "CLIPort-style"}
+PYRAMID = "stack-block-pyramid-seq"
+BOWL = "put-block-in-bowl"
+
+
+@dataclass(frozen=True)
+class Cell(ConfigBase):
+    """One job. train_tasks: one task (or every task: GEM-multi); eval_tasks: the variants scored,
+    ``episodes`` test seeds each. model: ``training.policies.POLICIES``; ablation, views: see
+    ``training.run.TrainSpec``; steps, seed: ``TrainConfig``; val_demos: validation demos per task."""
+
+    train_tasks: tuple[str, ...]
+    eval_tasks: tuple[str, ...]
+    model: str = "gem"
+    demos: int = 10
+    ablation: str = "none"
+    views: int = len(VIEW_ORDER)
+    steps: int = TrainConfig.steps
+    seed: int = 0
+    episodes: int = 50
+    val_demos: int = 4
+
+    def __post_init__(self):
+        self.spec()  # unknown task, model, ablation or views raise here, naming the fix
+        if not self.eval_tasks or self.episodes < 1 or self.steps < 1:
+            raise ValueError(f"a cell needs eval tasks, episodes >= 1 and steps >= 1; got {self.eval_tasks}, "
+                             f"episodes={self.episodes}, steps={self.steps}")
+
+    @property
+    def row(self) -> str:
+        """'gem-multi' for one model on several tasks, else the model name."""
+        return "gem-multi" if len(self.train_tasks) > 1 else self.model
+
+    @property
+    def name(self) -> str:
+        """File-safe id: the main settings, then a digest of all of them (so cells that differ in
+        any setting never share a record), e.g. 'gem_put-block-in-bowl-seen-colors_d10_3f2a9c01'."""
+        train = f"multi{len(self.train_tasks)}" if len(self.train_tasks) > 1 else self.train_tasks[0]
+        parts = [self.model, train, f"d{self.demos}"]
+        parts += [self.ablation] if self.ablation != "none" else []
+        parts += [f"v{self.views}"] if self.views != len(VIEW_ORDER) else []
+        digest = hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:8]
+        return "_".join(parts + [digest])
+
+    def spec(self) -> TrainSpec:
+        return TrainSpec(self.train_tasks, self.demos, self.model, self.ablation, n_val=self.val_demos,
+                         views=self.views)
+
+    def train_config(self) -> TrainConfig:
+        return TrainConfig(steps=self.steps, seed=self.seed)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One row x demos of a paper table: the cell that measures it and the paper's score per
+    eval variant (None where the paper has none). paper_demos: the demos behind the paper's score
+    (Tables III and V report 100 demos only)."""
+
+    table: int
+    row: str
+    demos: int
+    cell: Cell
+    paper: dict[str, float | None]
+    paper_demos: int
+    priority: int
+
+
+def task_variants() -> dict[str, tuple[str, tuple[str, ...]]]:
+    """Task family -> (the task to train on, the variants to evaluate): seen and unseen colours
+    where the task has colour variants (trained on seen), else the task itself."""
+    out = {}
+    for family, cls in TASKS.items():
+        if cls.variants:
+            out[family] = (f"{family}-seen-colors", (f"{family}-seen-colors", f"{family}-unseen-colors"))
+        else:
+            out[family] = (family, (family,))
+    return out
+
+
+def _priority(table: int, row: str, demos: int) -> int:
+    if demos != 10:
+        return 6 if demos == 20 else 7
+    if table == 1:
+        return {"gem": 1, "transporter-lan": 2, "cliport": 2, "gem-multi": 3}[row]
+    return 4 if table == 3 else 5
+
+
+def _table_i() -> list[Entry]:
+    variants = task_variants()
+    multi = Cell(tuple(train for train, _ in variants.values()),
+                 tuple(v for _, evals in variants.values() for v in evals))
+    entries = []
+    for i, demos in enumerate(TABLE_I_DEMOS):
+        for model in ("gem", "transporter-lan", "cliport"):
+            for train, evals in variants.values():
+                cell = Cell((train,), evals, model, demos)
+                paper = {v: TABLE_I[(v, model)][i] if (v, model) in TABLE_I else None for v in evals}
+                entries.append(Entry(1, model, demos, cell, paper, demos, _priority(1, model, demos)))
+        cell = Cell(multi.train_tasks, multi.eval_tasks, demos=demos)
+        paper = {v: TABLE_I[(v, "gem-multi")][i] if (v, "gem-multi") in TABLE_I else None for v in cell.eval_tasks}
+        entries.append(Entry(1, "gem-multi", demos, cell, paper, demos, _priority(1, "gem-multi", demos)))
+    return entries
+
+
+def _table_iii() -> list[Entry]:
+    train, evals = task_variants()[PYRAMID]
+    return [Entry(3, ablation, demos, Cell((train,), evals, "gem", demos, ablation), dict(zip(evals, scores)),
+                  TABLE_III_DEMOS, _priority(3, ablation, demos))
+            for demos in (10, TABLE_III_DEMOS) for ablation, scores in TABLE_III.items()]
+
+
+def _table_v() -> list[Entry]:
+    train, evals = task_variants()[BOWL]
+    entries = []
+    for demos in (10, TABLE_V_DEMOS):
+        for (model, views), scores in TABLE_V.items():
+            if model != "gem" and views != len(VIEW_ORDER):
+                continue  # see the module docstring: the kit's CLIPort-style reads no per-view relevancy
+            cell = Cell((train,), evals, model, demos, views=views)
+            entries.append(Entry(5, f"{model} {views} views", demos, cell, dict(zip(evals, scores)), TABLE_V_DEMOS,
+                                 _priority(5, model, demos)))
+    return entries
+
+
+def table_entries(table: int) -> list[Entry]:
+    """Every entry of paper Table ``table`` (1, 3 or 5), in the paper's row order per demos."""
+    builders = {1: _table_i, 3: _table_iii, 5: _table_v}
+    if table not in builders:
+        raise ValueError(f"unknown table {table}; the benchmark reproduces Tables {', '.join(map(str, TABLES))}")
+    return builders[table]()
+
+
+def table_cells(table: int, max_priority: int | None = None) -> list[Cell]:
+    """The distinct cells of ``table`` by priority (then table order); ``max_priority``: only those
+    with priority <= it. A cell shared with another table keeps the best priority it has anywhere."""
+    best: dict[Cell, int] = {}
+    for t in TABLES:
+        for e in table_entries(t):
+            best[e.cell] = min(best.get(e.cell, e.priority), e.priority)
+    cells = list(dict.fromkeys(e.cell for e in table_entries(table)))
+    cells = [c for c in cells if max_priority is None or best[c] <= max_priority]
+    return sorted(cells, key=lambda c: best[c])
+
+
+__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "table_cells", "table_entries", "task_variants"]

@@ -1,0 +1,61 @@
+"""Evaluation episodes of one checkpoint in parallel worker processes.
+
+Every episode is fixed by its (task, seed) (``sim.rollout.run_episode`` seeds everything from
+it), so the rewards do not depend on how many workers share the episodes or in which order they
+finish. Each worker has one torch thread, its own pybullet ``Environment`` and its own loaded
+agent; ``workers=1`` runs the same code in this process (no start-up cost).
+"""
+from __future__ import annotations
+
+import multiprocessing
+import time
+from typing import Iterator
+
+import torch
+
+from ..sim.env import Environment
+from ..sim.rollout import run_episode
+from ..training.agent import load_agent
+
+_worker: dict = {}  # this process's agent and environment, set by ``_start``
+
+
+def _start(ckpt: str) -> None:
+    torch.set_num_threads(1)  # one core per worker: N workers use N cores, no oversubscription
+    _worker["agent"] = load_agent(ckpt)
+    _worker["env"] = Environment()
+
+
+def _episode(job: tuple[str, int]) -> dict:
+    """One test episode: {task, seed, reward, steps, cpu_s, wall_s, actions}."""
+    task, seed = job
+    t0, c0 = time.perf_counter(), time.process_time()
+    record = run_episode(_worker["env"], _worker["agent"], task, seed, "test")
+    return {"task": task, "seed": seed, "reward": record.total_reward, "steps": len(record.actions),
+            "cpu_s": time.process_time() - c0, "wall_s": time.perf_counter() - t0,
+            "actions": [a.to_dict() for a in record.actions]}
+
+
+def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1) -> Iterator[dict]:
+    """Yield ``_episode`` results of the checkpoint on each (task, seed) job, as they finish
+    (any order when workers > 1). The agent is checked against every task before the first episode."""
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    if not jobs:
+        return
+    agent = load_agent(ckpt)
+    for task in dict.fromkeys(task for task, _ in jobs):
+        agent.check_task(task)  # a wrong task fails here, not inside a worker
+    if workers == 1:
+        threads = torch.get_num_threads()
+        _start(str(ckpt))
+        try:
+            yield from map(_episode, jobs)
+        finally:
+            _worker.pop("env").close()
+            _worker.clear()
+            torch.set_num_threads(threads)
+        return
+    # spawn, not fork: a forked torch / pybullet process can hang on locks its parent held
+    with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs)), _start, (str(ckpt),)) as pool:
+        yield from pool.imap_unordered(_episode, jobs)

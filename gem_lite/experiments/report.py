@@ -1,0 +1,232 @@
+"""The results page: ``RESULTS/README.md`` and one figure per table, from the cell records alone.
+
+    write_report(results_dir)   reads RESULTS/cells/*.json, writes README.md and table{1,3,5}.png
+
+Nothing but the records goes in (no clock, no machine state), so the page is reproducible byte
+for byte from the committed records. Score = 100 x mean episode reward over a variant's test
+episodes; its 95 % interval is the percentile bootstrap over the per-episode rewards (2000
+resamples from a generator seeded 0; it stays inside [0, 100], unlike a t interval near 0 or 100).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from statistics import median
+
+import numpy as np
+
+from ..io import atomic_write_bytes
+from .paper import TABLE_V
+from .cells import MODEL_NAMES, TABLES, Cell, Entry, table_cells, table_entries
+
+BOOTSTRAP = 2000
+TITLES = {1: "Table I: CLIPort benchmark tasks", 3: "Table III: ablations on stack-block-pyramid-seq",
+          5: "Table V: camera views of the relevancy, put-block-in-bowl"}
+PRIORITIES = {1: "GEM, 10 demos, every variant", 2: "Transporter-Lan and CLIPort-style, 10 demos",
+              3: "GEM-multi, 10 demos", 4: "Table III, 10 demos", 5: "Table V, 10 demos", 6: "everything at 20 demos",
+              7: "everything at 100 demos"}
+# Priors for cells not measured yet: training and evaluation CPU from the README's sample-efficiency
+# table (put-block-in-bowl, 10 demos, 800 steps), relevancy per observation from its status table
+# (0.8-1.0 s; the dense CLIP grid of CLIPort-style, top-down only, a guess at a third of it), and
+# the task table's step budgets (the steps of an episode that fails).
+PRIOR_TRAIN_CPU_S = {"gem": 14.4 * 60, "transporter-lan": 7.7 * 60, "cliport": 12.3 * 60}
+PRIOR_OBS_CPU_S = {"gem": 1.0, "transporter-lan": 0.0, "cliport": 0.3}  # relevancy / dense CLIP per observation
+PRIOR_STEP_CPU_S = {"gem": 1.8, "transporter-lan": 0.85, "cliport": 0.95}
+STEP_BUDGET = {"put-block-in-bowl": 3, "stack-block-pyramid-seq": 12, "towers-of-hanoi-seq": 14,
+               "packing-boxes-pairs": 20, "assembling-kits-seq": 5, "packing-shapes": 1, "separating-piles": 20,
+               "align-rope": 20, "pick-object-part-in-box": 2}
+
+
+def load_records(results_dir: str | Path) -> dict[str, dict]:
+    """Cell name -> record, for every RESULTS/cells/*.json."""
+    folder = Path(results_dir) / "cells"
+    return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
+
+
+def record_of(records: dict[str, dict], cell: Cell) -> dict | None:
+    """The cell's record when it was made with exactly these settings."""
+    record = records.get(cell.name)
+    return record if record is not None and record["cell"] == json.loads(json.dumps(cell.to_dict())) else None
+
+
+def score_interval(rewards: list[float]) -> tuple[float, float, float]:
+    """(score, low, high): 100 x mean reward and its 95 % percentile-bootstrap interval."""
+    r = np.asarray(rewards, float)
+    means = r[np.random.default_rng(0).integers(0, len(r), (BOOTSTRAP, len(r)))].mean(1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return 100 * r.mean(), 100 * low, 100 * high
+
+
+def rows(table: int, records: dict[str, dict]) -> list[dict]:
+    """One row per (entry, eval variant): ours (None when not run), interval, episodes, paper."""
+    out = []
+    for e in table_entries(table):
+        record = record_of(records, e.cell)
+        for variant in e.cell.eval_tasks:
+            rewards = [ep["reward"] for ep in record["episodes"] if ep["task"] == variant] if record else []
+            ours = score_interval(rewards) if rewards else None
+            out.append({"entry": e, "variant": variant, "ours": ours, "episodes": len(rewards),
+                        "paper": e.paper.get(variant)})
+    return out
+
+
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def _row_label(e: Entry) -> str:
+    if e.table == 3:
+        return "full model" if e.row == "none" else e.row
+    if e.table == 5:
+        model, views = e.row.split(" ", 1)
+        return f"{MODEL_NAMES[model]}, {views}"
+    return MODEL_NAMES[e.row]
+
+
+def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
+    lines = []
+    for demos in sorted({e.demos for e in table_entries(table)}):
+        lines += ["", f"### {demos} demos", "",
+                  "| variant | model | ours | 95 % interval | episodes | paper | paper demos | diff |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rows(table, records):
+            e = r["entry"]
+            if e.demos != demos:
+                continue
+            ours, paper = r["ours"], r["paper"]
+            interval = f"{ours[1]:.1f} - {ours[2]:.1f}" if ours else "-"
+            diff = f"{ours[0] - paper:+.1f}" if ours and paper is not None else "-"
+            lines.append(f"| {r['variant']} | {_row_label(e)} | {_fmt(ours[0]) if ours else 'not run'} | {interval} | "
+                         f"{r['episodes']} | {_fmt(paper)} | {e.paper_demos} | {diff} |")
+    return lines
+
+
+def figure(table: int, records: dict[str, dict], path: Path) -> None:
+    """Horizontal bars at 10 demos: the paper's score (grey) and ours with its interval."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import io
+
+    import matplotlib.pyplot as plt
+
+    data = [r for r in rows(table, records) if r["entry"].demos == 10]
+    y = np.arange(len(data))
+    fig, ax = plt.subplots(figsize=(8, 1.2 + 0.22 * len(data)))
+    ax.barh(y + 0.2, [r["paper"] or 0 for r in data], 0.4, color="0.75", label="paper")
+    ours = [r["ours"] for r in data]
+    ax.barh(y - 0.2, [o[0] if o else 0 for o in ours], 0.4, color="tab:blue", label="ours (95 % interval)",
+            xerr=np.array([[o[0] - o[1], o[2] - o[0]] if o else [0, 0] for o in ours]).T)
+    ax.set_yticks(y, [f"{_row_label(r['entry'])} | {r['variant']}" for r in data], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 105)
+    ax.set_xlabel("score (100 x mean reward)")
+    ax.set_title(f"{TITLES[table]}, 10 demos (paper: {data[0]['entry'].paper_demos if data else 10})", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=90, metadata={"Software": None})  # no version stamp
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def cell_cpu_s(record: dict) -> float:
+    return record["collect"]["cpu_s"] + record["train"]["cpu_s"] + record["eval"]["cpu_s"]
+
+
+def _steps(task: str, records: list[dict]) -> float:
+    """Mean steps of a test episode of ``task``: measured, else the task's step budget."""
+    seen = [ep["steps"] for r in records for ep in r["episodes"] if ep["task"] == task]
+    return float(np.mean(seen)) if seen else STEP_BUDGET[next(f for f in STEP_BUDGET if task.startswith(f))]
+
+
+def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
+    """CPU seconds a cell not run yet should take. Training: the median of the measured cells of the
+    same model, demos, steps and number of tasks; else the README's prior per model plus the
+    relevancy of every demo observation. Evaluation: episodes x steps per episode x CPU per step
+    of the model, measured where possible."""
+    like = [r for r in records if (r["cell"]["model"], r["cell"]["demos"], r["cell"]["steps"], len(r["cell"]["train_tasks"]))
+            == (cell.model, cell.demos, cell.steps, len(cell.train_tasks))]
+    if like:
+        train_s = median(r["collect"]["cpu_s"] + r["train"]["cpu_s"] for r in like)
+    else:
+        observations = sum((cell.demos + cell.val_demos) * _steps(t, records) for t in cell.train_tasks)
+        train_s = (PRIOR_TRAIN_CPU_S[cell.model] * cell.steps / 800 * len(cell.train_tasks)
+                   + PRIOR_OBS_CPU_S[cell.model] * observations)
+    episodes = [ep for r in records if r["cell"]["model"] == cell.model for ep in r["episodes"]]
+    steps = sum(ep["steps"] for ep in episodes)
+    step_s = sum(ep["cpu_s"] for ep in episodes) / steps if steps else PRIOR_STEP_CPU_S[cell.model]
+    return train_s + step_s * cell.episodes * sum(_steps(t, records) for t in cell.eval_tasks)
+
+
+def budget_markdown(records: dict[str, dict]) -> list[str]:
+    done = [r for r in records.values()]
+    lines = ["", "## Budget plan", "",
+             "CPU hours per table: measured (collect + train + evaluation CPU of the records) for the cells "
+             "run, estimated for the rest (`report.estimate_cpu_s`: training as the median measured cell of the "
+             "same model, demos and steps, else the README's 10-demo figures plus 1 s of relevancy per demo "
+             "observation; evaluation as episodes x steps x CPU per step, measured where possible). Hours on "
+             "2 cores = CPU hours / 2 (`--workers 2`). Cells shared by tables count in each.", "",
+             "| table | cells | run | left | CPU h run | CPU h left (est.) | hours left on 2 cores |",
+             "|---|---|---|---|---|---|---|"]
+    for table in TABLES:
+        cells = table_cells(table)
+        run = [record_of(records, c) for c in cells]
+        ran = sum(cell_cpu_s(r) for r in run if r) / 3600
+        left = sum(estimate_cpu_s(c, done) for c, r in zip(cells, run) if r is None) / 3600
+        n_run = sum(r is not None for r in run)
+        lines.append(f"| {table} | {len(cells)} | {n_run} | {len(cells) - n_run} | {ran:.1f} | {left:.1f} | "
+                     f"{left / 2:.1f} |")
+    lines += ["", "By priority (the order `gem-lite benchmark` runs them; a cell counts once, at its best priority):", "",
+              "| priority | what | cells | run | left | CPU h left (est.) | command for the rest |",
+              "|---|---|---|---|---|---|---|"]
+    seen: set[Cell] = set()
+    for k, what in PRIORITIES.items():
+        cells = [c for t in TABLES for c in table_cells(t, k) if c not in seen]
+        cells = list(dict.fromkeys(cells))
+        seen.update(cells)
+        left = [c for c in cells if record_of(records, c) is None]
+        tables, covered = [], set()
+        for t in TABLES:  # the fewest commands: a shared cell is run by the first table that has it
+            mine = {c for c in left if c in table_cells(t, k)}
+            if mine - covered:
+                tables.append(t)
+                covered |= mine
+        command = "; ".join(f"`gem-lite benchmark --table {t} --only-priority {k} --workers 2`" for t in tables) or "-"
+        lines.append(f"| {k} | {what} | {len(cells)} | {len(cells) - len(left)} | {len(left)} | "
+                     f"{sum(estimate_cpu_s(c, done) for c in left) / 3600:.1f} | {command} |")
+    return lines
+
+
+def report_markdown(records: dict[str, dict]) -> str:
+    commits = sorted({r["commit"] for r in records.values()})
+    lines = ["# Results: the paper's tables as measured by the kit", "",
+             "Generated by `gem-lite benchmark --report` from the records in `cells/` (one JSON per cell, "
+             "written by `gem-lite benchmark --table T`); do not edit by hand. Score = 100 x mean episode "
+             "reward over the test episodes of each variant (seeds 10001, 10003, ...); 95 % interval: percentile "
+             f"bootstrap over the per-episode rewards ({BOOTSTRAP} resamples, seed 0); diff = ours - paper. "
+             "Tables III and V of the paper use 100 demos; ours are shown at 10 and at 100.", "",
+             f"{len(records)} cell records; kit commits: {', '.join(commits) or 'none'}."]
+    for table in TABLES:
+        lines += ["", f"## {TITLES[table]}", "", f"![{TITLES[table]}](table{table}.png)"]
+        if table == 5:
+            other = ", ".join(f"{v} view{'s' * (v > 1)} {s[0]:.1f} / {s[1]:.1f}" for (m, v), s in TABLE_V.items()
+                              if m == "cliport" and v != 3)
+            lines += ["", "The kit's CLIPort-style model reads dense CLIP features of the fused top-down image, "
+                      "not per-camera relevancy, so only its three-view model exists (`gem_lite/experiments/cells.py`); "
+                      f"the paper's CLIPort with fewer views (seen / unseen, 100 demos): {other}."]
+        lines += table_markdown(table, records)
+    lines += budget_markdown(records)
+    return "\n".join(lines) + "\n"
+
+
+def write_report(results_dir: str | Path) -> Path:
+    """Regenerate README.md and the figures of ``results_dir`` from its records; returns the README."""
+    results_dir = Path(results_dir)
+    records = load_records(results_dir)
+    for table in TABLES:
+        figure(table, records, results_dir / f"table{table}.png")
+    return atomic_write_bytes(results_dir / "README.md", report_markdown(records).encode())
+
+
+__all__ = ["estimate_cpu_s", "load_records", "report_markdown", "score_interval", "write_report"]

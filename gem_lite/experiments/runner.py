@@ -1,0 +1,132 @@
+"""One cell as one job: collect demos if needed, train, evaluate, write one JSON record.
+
+    run_cell(cell, results_dir, data_dir, workers)   -> the record (also RESULTS/cells/NAME.json)
+
+Files:
+
+| path | what |
+|---|---|
+| ``RESULTS/cells/NAME.json`` | the record (committed): settings, seeds, commit, times, load, per-episode rewards |
+| ``WORK/NAME/model.ckpt`` | the checkpoint (resumed by ``training.run.train``) |
+| ``WORK/NAME/episodes.json`` | the test episodes done so far (an interrupted evaluation resumes from it) |
+
+A cell whose record exists with the same settings is skipped. Every write is atomic.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..config import PACKAGE_DIR
+from ..io import atomic_write_json
+from ..sim.rollout import collect
+from ..sim.seeds import split_seeds
+from ..training.run import train
+from .cells import Cell
+from .episodes import run_episodes
+
+DEFAULT_WORK = Path("runs/benchmark")
+
+
+def record_path(results_dir: str | Path, cell: Cell) -> Path:
+    return Path(results_dir) / "cells" / f"{cell.name}.json"
+
+
+def _settings(cell: Cell) -> dict:
+    return json.loads(json.dumps(cell.to_dict()))  # as stored: tuples become lists
+
+
+def finished_record(results_dir: str | Path, cell: Cell) -> dict | None:
+    """The cell's record if it exists and was made with exactly these settings, else None."""
+    path = record_path(results_dir, cell)
+    if not path.exists():
+        return None
+    record = json.loads(path.read_text())
+    return record if record.get("cell") == _settings(cell) else None
+
+
+def prepare_data(cells: list[Cell], data_dir: str | Path, progress: bool = False) -> None:
+    """Collect the train and val demos every cell needs (most demos per task) into ``data_dir``.
+    Run it once before cells run in parallel: two jobs collecting into one folder would race."""
+    need: dict[str, tuple[int, int]] = {}
+    for cell in cells:
+        for task in cell.train_tasks:
+            demos, val = need.get(task, (0, 0))
+            need[task] = (max(demos, cell.demos), max(val, cell.val_demos))
+    for task, (demos, val) in need.items():
+        collect(task, "train", demos, data_dir, progress=progress)
+        if val:
+            collect(task, "val", val, data_dir, progress=progress)
+
+
+def git_commit() -> str:
+    """HEAD of the kit's repository, with '+dirty' when tracked files differ; 'unknown' without git."""
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=PACKAGE_DIR.parent, capture_output=True, text=True, check=True).stdout
+    try:
+        return git("rev-parse", "HEAD").strip() + ("+dirty" if git("status", "--porcelain", "-uno").strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def evaluate_cell(cell: Cell, ckpt: Path, partial: Path, workers: int = 1, progress: bool = False) -> list[dict]:
+    """Every (eval task, test seed) episode of the cell, resuming from ``partial`` (written after
+    each episode). Returns the episode results in (task, seed) order, without their actions."""
+    settings = _settings(cell)
+    done = json.loads(partial.read_text()) if partial.exists() else {}
+    episodes = done.get("episodes", []) if done.get("cell") == settings else []
+    have = {(e["task"], e["seed"]) for e in episodes}
+    jobs = [(t, s) for t in cell.eval_tasks for s in split_seeds("test", cell.episodes) if (t, s) not in have]
+    for result in run_episodes(str(ckpt), jobs, workers):
+        result.pop("actions")
+        episodes.append(result)
+        atomic_write_json(partial, {"cell": settings, "episodes": episodes})
+        if progress:
+            print(f"{cell.name}: {result['task']} seed {result['seed']} reward {result['reward']:.2f} "
+                  f"({len(episodes)}/{len(cell.eval_tasks) * cell.episodes})")
+    order = {(t, s): i for i, (t, s) in enumerate((t, s) for t in cell.eval_tasks for s in split_seeds("test", cell.episodes))}
+    return sorted(episodes, key=lambda e: order[(e["task"], e["seed"])])
+
+
+def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers: int = 1,
+             work_dir: str | Path = DEFAULT_WORK, progress: bool = False) -> dict:
+    """Run ``cell`` unless its record exists (see the module docstring); returns the record."""
+    record = finished_record(results_dir, cell)
+    if record is not None:
+        return record
+    work = Path(work_dir) / cell.name
+    ckpt = work / "model.ckpt"
+    machine = {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
+               "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
+               "torch": torch.__version__, "platform": platform.platform()}
+    resumed = ckpt.exists()
+    t0, c0 = time.perf_counter(), time.process_time()
+    prepare_data([cell], data_dir, progress)
+    collect_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+    t0, c0 = time.perf_counter(), time.process_time()
+    trainer = train(cell.spec(), data_dir, ckpt, cell.train_config(), progress=progress)
+    train_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+    t1 = time.perf_counter()
+    episodes = evaluate_cell(cell, ckpt, work / "episodes.json", workers, progress)
+    eval_time = {"wall_s": time.perf_counter() - t1, "cpu_s": sum(e["cpu_s"] for e in episodes)}
+    machine["load_average_end"] = round(os.getloadavg()[0], 2)
+    scores = {t: 100.0 * float(np.mean([e["reward"] for e in episodes if e["task"] == t])) for t in cell.eval_tasks}
+    record = {
+        "name": cell.name, "cell": _settings(cell), "commit": git_commit(), "scores": scores, "collect": collect_time,
+        "train": {**train_time, "steps": trainer.step, "resumed": resumed, "train_seeds": trainer.run["train_seeds"],
+                  "final_loss": trainer.history[-1]["loss"] if trainer.history else None},
+        "eval": {**eval_time, "split": "test", "seeds": split_seeds("test", cell.episodes)},
+        "machine": machine, "episodes": episodes,
+    }
+    atomic_write_json(record_path(results_dir, cell), record)
+    return record
+
+
+__all__ = ["evaluate_cell", "finished_record", "git_commit", "prepare_data", "record_path", "run_cell"]
