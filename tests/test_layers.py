@@ -1,10 +1,10 @@
-"""The package's layers import only downwards: perception -> sim -> relevancy -> models -> training -> viz."""
+"""The package's layers import only downwards: perception -> sim -> relevancy -> models -> training -> viz -> experiments."""
 import ast
 from pathlib import Path
 
 import gem_lite
 
-ORDER = ["perception", "sim", "relevancy", "models", "training", "viz"]
+ORDER = ["perception", "sim", "relevancy", "models", "training", "viz", "experiments"]
 ROOT = Path(gem_lite.__file__).parent
 
 

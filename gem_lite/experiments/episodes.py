@@ -56,6 +56,12 @@ def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1) -> It
             _worker.clear()
             torch.set_num_threads(threads)
         return
-    # spawn, not fork: a forked torch / pybullet process can hang on locks its parent held
-    with multiprocessing.get_context("spawn").Pool(min(workers, len(jobs)), _start, (str(ckpt),)) as pool:
+    # forkserver (spawn where there is none), not fork: a worker forked from this process could
+    # inherit locks its threads hold (torch, pybullet). The server imports the kit once, so the
+    # workers of every later pool start without importing torch again.
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    context = multiprocessing.get_context(method)
+    if method == "forkserver":
+        context.set_forkserver_preload([__name__])
+    with context.Pool(min(workers, len(jobs)), _start, (str(ckpt),)) as pool:
         yield from pool.imap_unordered(_episode, jobs)

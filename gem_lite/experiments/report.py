@@ -125,7 +125,7 @@ def figure(table: int, records: dict[str, dict], path: Path) -> None:
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=90, metadata={"Software": None})  # no version stamp
+    fig.savefig(buffer, format="png", dpi=72, metadata={"Software": None})  # no version stamp
     plt.close(fig)
     atomic_write_bytes(path, buffer.getvalue())
 

@@ -1,0 +1,252 @@
+"""The benchmark harness: the tables' cells, a cell's record (skip, resume), parallel evaluation,
+the local pool and submitit's local mode, and the results page (byte for byte from the records)."""
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from gem_lite.experiments import episodes as episodes_module
+from gem_lite.experiments import runner
+from gem_lite.experiments.cells import Cell, table_cells, table_entries
+from gem_lite.experiments.episodes import run_episodes
+from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
+from gem_lite.experiments.report import report_markdown, score_interval, write_report
+from gem_lite.experiments.runner import finished_record, record_path, run_cell
+from gem_lite.models import Ablation
+from gem_lite.sim.tasks import TASKS
+from gem_lite.training.agent import load_agent, relevancy_config
+from gem_lite.training.run import TrainSpec
+
+REPO = Path(__file__).resolve().parents[1]
+SEEN, UNSEEN = "put-block-in-bowl-seen-colors", "put-block-in-bowl-unseen-colors"
+TINY = dict(demos=2, steps=10, episodes=2, val_demos=1)
+
+
+def kit_variants() -> set[str]:
+    return {f"{name}-{v}" if v else name for name, cls in TASKS.items() for v in (cls.variants or (None,)) if v != "full"}
+
+
+# ----- the cells of each table ---------------------------------------------------------------------
+def test_table_i_has_every_variant_for_every_model_and_demos():
+    entries = table_entries(1)
+    assert len(entries) == 3 * (3 * len(TASKS) + 1) == len(table_cells(1))  # 3 demos x (3 models x 9 tasks + multi)
+    for demos in (10, 20, 100):
+        for row in ("gem", "transporter-lan", "cliport", "gem-multi"):
+            mine = [e for e in entries if e.demos == demos and e.row == row]
+            assert {v for e in mine for v in e.cell.eval_tasks} == kit_variants(), (demos, row)
+    multi = next(e.cell for e in entries if e.row == "gem-multi")
+    assert len(multi.train_tasks) == len(TASKS) and {"packing-shapes", "align-rope"} < set(multi.train_tasks)
+    assert sum(t.endswith("-seen-colors") for t in multi.train_tasks) == len(TASKS) - 2
+    # paper numbers: the 14 shared cases have one, the kit's mug task has none
+    gem10 = {v: s for e in entries if e.row == "gem" and e.demos == 10 for v, s in e.paper.items()}
+    assert sum(s is not None for s in gem10.values()) == 14
+    assert gem10["pick-object-part-in-box-unseen-colors"] is None
+    assert gem10["stack-block-pyramid-seq-unseen-colors"] == 59.3 and gem10["packing-shapes"] == 54.0
+    tl100 = {v: s for e in entries if e.row == "transporter-lan" and e.demos == 100 for v, s in e.paper.items()}
+    assert tl100["towers-of-hanoi-seq-seen-colors"] == 95.7
+
+
+def test_tables_iii_and_v_and_the_priority_order():
+    iii = table_entries(3)
+    assert len(iii) == 12 and {e.demos for e in iii} == {10, 100}
+    assert {e.row for e in iii} == {"none", "no-relevancy", "no-multiview-relevancy", "no-visual-relevancy",
+                                    "no-steerable-kernel", "no-language-kernel"}
+    steer = next(e for e in iii if e.row == "no-steerable-kernel")
+    assert steer.paper == {"stack-block-pyramid-seq-seen-colors": 7.7, "stack-block-pyramid-seq-unseen-colors": 1.7}
+    assert steer.paper_demos == 100
+    v = table_entries(5)
+    assert sorted((e.cell.model, e.cell.views) for e in v if e.demos == 10) == [("cliport", 3), ("gem", 1), ("gem", 2), ("gem", 3)]
+    assert all(e.cell.eval_tasks == (SEEN, UNSEEN) for e in v)
+    # tables share cells: Table III's full model at 10 demos is Table I's GEM cell
+    full = next(e.cell for e in iii if e.row == "none" and e.demos == 10)
+    assert full in [e.cell for e in table_entries(1)]
+    # priority: GEM at 10 on every task first, then the baselines, then GEM-multi
+    assert [c.model for c in table_cells(1, 1)] == ["gem"] * 9 and {c.demos for c in table_cells(1, 1)} == {10}
+    assert {c.model for c in table_cells(1, 2)} == {"gem", "transporter-lan", "cliport"}
+    assert len(table_cells(1, 2)) == 27 and len(table_cells(1, 3)) == 28
+    assert table_cells(3, 1) == [full] and len(table_cells(3, 4)) == 6
+    with pytest.raises(ValueError, match="Tables 1, 3, 5"):
+        table_entries(2)
+
+
+def test_cell_names_are_unique_and_bad_cells_fail_clearly():
+    cells = [c for t in (1, 3, 5) for c in table_cells(t)]
+    assert len({c.name for c in set(cells)}) == len(set(cells))
+    cell = Cell((SEEN,), (SEEN,), **TINY)
+    assert replace(cell, episodes=3).name != cell.name  # any setting changes the record file
+    with pytest.raises(ValueError, match="views"):
+        Cell((SEEN,), (SEEN,), "cliport", views=1)
+    with pytest.raises(ValueError, match="unknown task"):
+        Cell(("no-such-task",), (SEEN,))
+
+
+# ----- the views option (Table V) --------------------------------------------------------------------
+def test_views_choose_the_first_cameras_front_first(env):
+    assert relevancy_config(Ablation(), 1).view_names == ("front",)
+    assert relevancy_config(Ablation(), 2).view_names == ("front", "left")
+    assert relevancy_config(Ablation(), 3).view_names is None  # all of them, the default config
+    with pytest.raises(ValueError, match="views must be 1 to 3"):
+        TrainSpec(views=4)
+    with pytest.raises(ValueError, match="reads no per-view relevancy"):
+        TrainSpec(ablation="no-multiview-relevancy", views=2)
+    from gem_lite.cli import build_parser
+
+    args = build_parser().parse_args(["train", "--task", SEEN, "--demos", "2", "--data", "d", "--out", "o", "--views", "1"])
+    assert args.views == 1
+
+
+# ----- one tiny cell, end to end ----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """A tiny GEM cell (2 demos, 10 steps, 2 test episodes per colour variant, 2 camera views) run once."""
+    root = tmp_path_factory.mktemp("bench")
+    cell = Cell((SEEN,), (SEEN, UNSEEN), "gem", views=2, **TINY)
+    record = run_cell(cell, root / "results", root / "data", 1, root / "work")
+    return cell, record, root
+
+
+def test_a_cell_writes_one_complete_record(tiny, env):
+    cell, record, root = tiny
+    assert json.loads(record_path(root / "results", cell).read_text()) == record
+    assert record["cell"]["train_tasks"] == [SEEN] and record["train"]["steps"] == 10
+    assert record["train"]["train_seeds"] == [0, 2] and not record["train"]["resumed"]
+    assert [(e["task"], e["seed"]) for e in record["episodes"]] == [(SEEN, 10001), (SEEN, 10003), (UNSEEN, 10001), (UNSEEN, 10003)]
+    for task in (SEEN, UNSEEN):
+        rewards = [e["reward"] for e in record["episodes"] if e["task"] == task]
+        assert record["scores"][task] == pytest.approx(50 * sum(rewards))
+    assert len(record["commit"]) >= 40 and record["machine"]["eval_workers"] == 1
+    assert record["eval"]["cpu_s"] > 0 and record["train"]["wall_s"] > 0 and "load_average_start" in record["machine"]
+    # the views option reached the checkpoint: the agent's relevancy reads the front and left views
+    agent = load_agent(root / "work" / cell.name / "model.ckpt")
+    obs, _ = env.reset(SEEN, 10001, "test")
+    assert [v.camera.name for v in agent.extractor.patch_embeddings(obs).view_obs.views] == ["front", "left"]
+
+
+def test_a_finished_cell_is_skipped_and_other_settings_are_not(tiny, monkeypatch):
+    cell, record, root = tiny
+
+    def no_training(*a, **k):
+        raise AssertionError("a finished cell was trained again")
+
+    monkeypatch.setattr(runner, "train", no_training)
+    assert run_cell(cell, root / "results", root / "data", 1, root / "work") == record
+    stale = tiny[2] / "stale"
+    path = record_path(stale, cell)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({**record, "cell": {**record["cell"], "steps": 11}}))
+    assert finished_record(stale, cell) is None  # same file name, other settings: not finished
+    with pytest.raises(AssertionError, match="trained again"):
+        run_cell(cell, stale, root / "data", 1, root / "work")
+
+
+def test_an_interrupted_evaluation_resumes_where_it_stopped(tiny, monkeypatch, tmp_path):
+    cell, record, root = tiny
+    work = tmp_path / "work" / cell.name
+    work.mkdir(parents=True)
+    shutil.copy(root / "work" / cell.name / "model.ckpt", work / "model.ckpt")  # trained; evaluation not begun
+    real, calls = episodes_module._episode, []
+
+    def episode(job, stop_after=None):
+        calls.append(job)
+        if stop_after is not None and len(calls) > stop_after:
+            raise KeyboardInterrupt
+        return real(job)
+
+    monkeypatch.setattr(episodes_module, "_episode", lambda job: episode(job, stop_after=2))
+    with pytest.raises(KeyboardInterrupt):
+        run_cell(cell, tmp_path / "results", root / "data", 1, tmp_path / "work")
+    assert not record_path(tmp_path / "results", cell).exists()
+    assert len(json.loads((work / "episodes.json").read_text())["episodes"]) == 2
+    calls.clear()
+    monkeypatch.setattr(episodes_module, "_episode", episode)
+    resumed = run_cell(cell, tmp_path / "results", root / "data", 1, tmp_path / "work")
+    assert calls == [(UNSEEN, 10001), (UNSEEN, 10003)]  # only the episodes not done
+    assert resumed["train"]["resumed"] and resumed["train"]["steps"] == 10
+    assert [e["reward"] for e in resumed["episodes"]] == [e["reward"] for e in record["episodes"]]
+
+
+def test_two_workers_give_the_same_episodes_as_one(tiny):
+    cell, _, root = tiny
+    ckpt = str(root / "work" / cell.name / "model.ckpt")
+    jobs = [(SEEN, 10001), (SEEN, 10003), (UNSEEN, 10001), (UNSEEN, 10005)]
+    one = sorted(run_episodes(ckpt, jobs, 1), key=lambda e: jobs.index((e["task"], e["seed"])))
+    two = sorted(run_episodes(ckpt, jobs, 2), key=lambda e: jobs.index((e["task"], e["seed"])))
+    assert [(e["task"], e["seed"]) for e in two] == jobs
+    assert [(e["reward"], e["actions"]) for e in one] == [(e["reward"], e["actions"]) for e in two]
+    assert one[0]["actions"] != one[1]["actions"]  # control: the actions say which episode it was
+
+
+def test_cells_through_the_local_pool_and_submitit_local_mode(tiny, tmp_path):
+    pytest.importorskip("submitit", reason="submitit is the optional [cluster] extra (pip install -e '.[cluster]')")
+    data = tiny[2] / "data"
+    cells = [Cell((SEEN,), (SEEN,), "transporter-lan", seed=s, **TINY) for s in (0, 1)]
+    pooled = run_local(cells, tmp_path / "local", data, jobs=2, work_dir=tmp_path / "work-local")
+    executor = submitit_executor(tmp_path / "submitit", cluster="local", timeout_min=20)
+    submitted = run_submitit(cells, tmp_path / "cluster", data, executor, work_dir=tmp_path / "work-cluster")
+    for engine, records in (("local", pooled), ("cluster", submitted)):
+        assert [r["name"] for r in records] == [c.name for c in cells]
+        assert all(record_path(tmp_path / engine, c).exists() for c in cells)
+    # the same cells from scratch on both engines: the same training and the same rewards
+    assert [[e["reward"] for e in r["episodes"]] for r in pooled] == [[e["reward"] for e in r["episodes"]] for r in submitted]
+    assert [r["train"]["final_loss"] for r in pooled] == [r["train"]["final_loss"] for r in submitted]
+
+
+# ----- the results page -------------------------------------------------------------------------------
+def synthetic_records(results: Path, rewards: list[float]) -> Cell:
+    """A record of Table I's GEM put-block-in-bowl cell (the fields the page reads), written by hand."""
+    cell = table_cells(1, 1)[0]
+    episodes = [{"task": t, "seed": 10001 + 2 * i, "reward": r, "steps": 2, "cpu_s": 3.0, "wall_s": 3.0}
+                for t in cell.eval_tasks for i, r in enumerate(rewards)]
+    record = {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())), "commit": "abc123",
+              "collect": {"cpu_s": 60.0}, "train": {"cpu_s": 600.0}, "eval": {"cpu_s": 3.0 * len(episodes)},
+              "episodes": episodes}
+    path = record_path(results, cell)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record))
+    return cell
+
+
+def test_the_page_puts_ours_next_to_the_paper_and_is_reproducible(tmp_path):
+    synthetic_records(tmp_path, [1.0, 0.0, 1.0, 1.0])
+    page = write_report(tmp_path)
+    first = page.read_bytes(), (tmp_path / "table1.png").read_bytes()
+    write_report(tmp_path)
+    assert (page.read_bytes(), (tmp_path / "table1.png").read_bytes()) == first  # byte for byte
+    text = page.read_text()
+    row = next(line for line in text.splitlines() if line.startswith(f"| {SEEN} | GEM |"))
+    cells = [c.strip() for c in row.split("|")[1:-1]]
+    assert cells[2] == "75.0" and cells[4] == "4" and cells[5] == "94.0" and cells[7] == "-19.0"
+    low, high = (float(x) for x in cells[3].split(" - "))
+    assert 0 <= low < 75 < high <= 100
+    assert "| 1 | 84 | 1 | 83 | 0.2 |" in text  # Table I: one cell run, 660 + 24 CPU seconds
+    assert "`gem-lite benchmark --table 1 --only-priority 1 --workers 2`" in text
+    synthetic_records(tmp_path, [1.0, 0.0, 1.0, 0.0])
+    assert report_markdown({p.stem: json.loads(p.read_text()) for p in (tmp_path / "cells").glob("*.json")}) != text
+
+
+def test_score_interval_is_a_bootstrap_inside_the_reward_range():
+    assert score_interval([1.0] * 5) == (100.0, 100.0, 100.0)
+    score, low, high = score_interval([0.0, 1.0] * 25)
+    assert score == 50.0 and 35 < low < 50 < high < 65  # ~ +- 1.96 x 50 / sqrt(50) = 13.9
+
+
+def test_the_committed_page_is_what_the_committed_records_give(tmp_path):
+    committed = REPO / "results"
+    if not (committed / "README.md").exists():
+        pytest.skip("no results/README.md committed yet")
+    if (committed / "cells").exists():
+        shutil.copytree(committed / "cells", tmp_path / "cells")
+    assert write_report(tmp_path).read_bytes() == (committed / "README.md").read_bytes(), \
+        "results/README.md is stale: regenerate it with gem-lite benchmark --report"
+
+
+def test_the_command_lists_cells_and_refuses_a_missing_table(capsys):
+    from gem_lite.cli import main
+
+    assert main(["benchmark", "--table", "3", "--only-priority", "4", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "6 cells of Table 3" in out and "no-steerable-kernel" in out and "_d100_" not in out
+    assert main(["benchmark"]) == 2
+    assert "give --table 1, 3 or 5" in capsys.readouterr().err
