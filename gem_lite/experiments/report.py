@@ -160,7 +160,7 @@ def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
 
 
 def budget_markdown(records: dict[str, dict]) -> list[str]:
-    done = [r for r in records.values()]
+    done = list(records.values())
     lines = ["", "## Budget plan", "",
              "CPU hours per table: measured (collect + train + evaluation CPU of the records) for the cells "
              "run, estimated for the rest (`report.estimate_cpu_s`: training as the median measured cell of the "
