@@ -104,8 +104,8 @@ def cmd_evaluate(args) -> None:
 
 def cmd_benchmark(args) -> None:
     from .experiments import pool
-    from .experiments.cells import table_cells
-    from .experiments.report import write_report
+    from .experiments.cells import priorities, table_cells
+    from .experiments.report import estimate_cpu_s, load_records, record_of, write_report
 
     if args.report:
         print(f"wrote {write_report(args.results)}")
@@ -114,8 +114,11 @@ def cmd_benchmark(args) -> None:
         raise ValueError("give --table 1, 3 or 5 (the cells to run), or --report (the page from the records)")
     cells = table_cells(args.table, args.only_priority)
     if args.dry_run:
+        records = load_records(args.results)
+        best = priorities()
         for cell in cells:
-            print(cell.name, " ".join(cell.eval_tasks))
+            cost = "done" if record_of(records, cell) else f"~{estimate_cpu_s(cell, list(records.values())) / 3600:.1f} CPU h"
+            print(f"P{best[cell]} {cell.name} ({cost}): {' '.join(cell.eval_tasks)}")
         print(f"{len(cells)} cells of Table {args.table}")
         return
     if args.engine == "local":

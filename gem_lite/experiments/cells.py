@@ -165,16 +165,22 @@ def table_entries(table: int) -> list[Entry]:
     return builders[table]()
 
 
-def table_cells(table: int, max_priority: int | None = None) -> list[Cell]:
-    """The distinct cells of ``table`` by priority (then table order); ``max_priority``: only those
-    with priority <= it. A cell shared with another table keeps the best priority it has anywhere."""
+def priorities() -> dict[Cell, int]:
+    """Every cell of every table -> its best (lowest) priority anywhere (tables share cells)."""
     best: dict[Cell, int] = {}
     for t in TABLES:
         for e in table_entries(t):
             best[e.cell] = min(best.get(e.cell, e.priority), e.priority)
+    return best
+
+
+def table_cells(table: int, max_priority: int | None = None) -> list[Cell]:
+    """The distinct cells of ``table`` by priority (then table order); ``max_priority``: only those
+    with priority <= it."""
+    best = priorities()
     cells = list(dict.fromkeys(e.cell for e in table_entries(table)))
     cells = [c for c in cells if max_priority is None or best[c] <= max_priority]
     return sorted(cells, key=lambda c: best[c])
 
 
-__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "table_cells", "table_entries", "task_variants"]
+__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "table_cells", "table_entries", "task_variants"]

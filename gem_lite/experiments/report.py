@@ -229,4 +229,4 @@ def write_report(results_dir: str | Path) -> Path:
     return atomic_write_bytes(results_dir / "README.md", report_markdown(records).encode())
 
 
-__all__ = ["estimate_cpu_s", "load_records", "report_markdown", "score_interval", "write_report"]
+__all__ = ["estimate_cpu_s", "load_records", "record_of", "report_markdown", "score_interval", "write_report"]
