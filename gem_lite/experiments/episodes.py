@@ -20,9 +20,9 @@ from ..training.agent import load_agent
 _worker: dict = {}  # this process's agent and environment, set by ``_start``
 
 
-def _start(ckpt: str) -> None:
+def _start(ckpt: str, agent=None) -> None:
     torch.set_num_threads(1)  # one core per worker: N workers use N cores, no oversubscription
-    _worker["agent"] = load_agent(ckpt)
+    _worker["agent"] = agent or load_agent(ckpt)
     _worker["env"] = Environment()
 
 
@@ -48,7 +48,7 @@ def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1) -> It
         agent.check_task(task)  # a wrong task fails here, not inside a worker
     if workers == 1:
         threads = torch.get_num_threads()
-        _start(str(ckpt))
+        _start(str(ckpt), agent)
         try:
             yield from map(_episode, jobs)
         finally:
