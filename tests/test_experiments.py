@@ -16,7 +16,8 @@ from gem_lite.experiments.report import report_markdown, score_interval, write_r
 from gem_lite.experiments.runner import finished_record, record_path, run_cell
 from gem_lite.models import Ablation
 from gem_lite.sim.tasks import TASKS
-from gem_lite.training.agent import load_agent, relevancy_config
+from gem_lite.training.agent import load_agent
+from gem_lite.training.data import relevancy_config
 from gem_lite.training.run import TrainSpec
 
 REPO = Path(__file__).resolve().parents[1]

@@ -25,7 +25,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 
-from ..models.core import ConfigBase
+from ..config import ConfigBase
 from ..relevancy.extractor import VIEW_ORDER
 from ..sim.tasks import TASKS
 from ..training.run import TrainSpec

@@ -21,9 +21,10 @@ from dataclasses import dataclass, field
 import torch
 import torch.nn as nn
 
+from ..config import ConfigBase
 from . import rotation
 from .ablations import Ablation
-from .core import ConfigBase, check_inputs, gate_by_relevancy, to_action_grid
+from .core import check_inputs, gate_by_relevancy, to_action_grid
 from .steerable_kernel import SteerableKernel
 from .unet import UNet
 
@@ -55,7 +56,7 @@ class PickConfig(ConfigBase):
     1 = full resolution, 4x the correlation cost."""
     interpolation: str = "bicubic"
     """grid_sample mode for off-axis kernel bins; bicubic avoids bilinear's pull of the argmax
-    towards axis-aligned bins (reference notes 3.4)."""
+    towards axis-aligned bins."""
     correlation: str = "auto"
     """"conv2d", "fft" or "auto" (FFT from k = 17 up, ``rotation.FFT_FROM_KERNEL``)."""
     ablation: Ablation = field(default_factory=Ablation)

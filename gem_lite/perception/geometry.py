@@ -17,8 +17,9 @@ no offset, which disagree by up to half a pixel (1.56 mm). We keep one conventio
 Angles: rotation bin i of n means the world yaw ``theta_i = 2 pi i / n`` (counter-clockwise about
 +z seen from above). Because (column, row) = (x, y) without a reflection, rotating an array by
 theta means: the content at offset (dcol, drow) from a pivot moves to R(theta) @ (dcol, drow),
-exactly the world-yaw rotation. There is no sign flip anywhere in gem_lite. (Shown with
-``imshow``, rows grow downwards, so a positive yaw *looks* clockwise on screen.)
+exactly the world-yaw rotation. There is no sign flip anywhere in gem_lite. (Every figure draws
+top-down arrays with rows growing upwards, ``viz.figures.style``, so a positive yaw also looks
+counter-clockwise on screen.)
 
 Actions: a pick pose and a place pose, each (xyz, yaw) of the suction tool. The pick angle is the
 tool yaw at pick; the place angle of the learned models is the *relative* yaw
@@ -29,6 +30,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..config import ConfigBase
 
 PIXEL_SIZE = 0.003125
 """Metres per top-down cell (benchmark value, gives 320 x 160)."""
@@ -41,7 +44,7 @@ AGENT_BOUNDS = np.array([[0.25, 0.75], [-0.5, 0.5], [0.0, 0.28]])
 
 
 @dataclass(frozen=True)
-class Grid:
+class Grid(ConfigBase):
     """The top-down orthographic grid: bounds (3, 2) metres and square cells of ``pixel_size``."""
 
     bounds: tuple = tuple(map(tuple, AGENT_BOUNDS))
@@ -89,9 +92,16 @@ def wrap_angle(theta):
     return np.mod(theta, 2 * np.pi)
 
 
-def yaw_to_bin(yaw: float, n_rotations: int) -> int:
-    """World yaw (rad) -> nearest rotation bin i in [0, n), where bin i is yaw 2 pi i / n."""
-    return int(np.round(wrap_angle(yaw) / (2 * np.pi / n_rotations))) % n_rotations
+def yaw_to_bin(yaw, n_rotations: int):
+    """World yaw (rad) -> nearest rotation bin i in [0, n), where bin i is yaw 2 pi i / n.
+
+    A number gives an int; a torch tensor (e.g. a batch's (B,) label yaws) gives a long tensor
+    of the same shape, computed in the tensor's own dtype and device (training labels).
+    """
+    step = 2 * np.pi / n_rotations
+    if hasattr(yaw, "remainder"):  # a torch tensor: the same arithmetic, without leaving torch
+        return (yaw.remainder(2 * np.pi) / step).round().long() % n_rotations
+    return int(np.round(wrap_angle(yaw) / step)) % n_rotations
 
 
 def bin_to_yaw(i: int, n_rotations: int) -> float:

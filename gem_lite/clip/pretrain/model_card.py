@@ -7,10 +7,10 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from ..io import atomic_write_bytes
-from ..sim.shapes import SHAPE_NAMES
-from .tiny_clip import model_config
-from .pretrain_data import COLOR_NAMES, N_CLASSES, OBJECT_KINDS, UNSEEN_COLORS, eval_prompts, vocabulary
+from ...io import atomic_write_bytes
+from ...sim.shapes import SHAPE_NAMES
+from ..tiny_clip import model_config
+from .data import COLOR_NAMES, N_CLASSES, OBJECT_KINDS, UNSEEN_COLORS, eval_prompts, vocabulary
 
 
 def card_path(checkpoint: str | Path) -> Path:
@@ -34,7 +34,7 @@ def _kind_rows(m: dict, e: dict) -> str:
 
 
 def render_card(meta: dict, checkpoint: Path) -> str:
-    """Markdown text of the card for ``meta`` (as returned by ``pretrain.pretrain``)."""
+    """Markdown text of the card for ``meta`` (as returned by ``train.pretrain``)."""
     cfg, m, e = meta["config"], meta["metrics"]["mixed"], meta["metrics"]["extractor"]
     vision = model_config()["vision_cfg"]
     px, patch = vision["image_size"], vision["patch_size"]
@@ -60,7 +60,7 @@ def render_card(meta: dict, checkpoint: Path) -> str:
     return f"""# Model card: tiny-sim (`{checkpoint.name}`)
 
 **Not CLIP.** A CLIP-*architecture* model (open_clip's own `CLIP` class and `SimpleTokenizer`,
-config `gem_lite/relevancy/model_configs/tiny-sim.json`) trained **from scratch** by
+config `gem_lite/clip/model_configs/tiny-sim.json`) trained **from scratch** by
 `gem-lite clip-pretrain` on crops of the kit's own pybullet renders. It knows
 {len(COLOR_NAMES)} colour words, the stands' brown shades and {len(OBJECT_KINDS)} object kinds of the registered
 tasks ({kinds}): {n_classes} classes, nothing else. It exists so that the relevancy pipeline runs offline; with network access, switch the
@@ -70,15 +70,15 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
 - Image: ViT, {px} x {px} input, patch {patch} ({(px // patch) ** 2} tokens), width {vision['width']}, {vision['layers']} layers. Text: context 16 tokens, width 128,
   3 layers. Joint embedding 128. 7.8 M parameters (6.3 M in the token table, almost all untrained).
 - File: fp16, {size_mb:.1f} MB, sha256 `{sha}`. The token-table rows training never touched are
-  regenerated from `table_seed` = {cfg['table_seed']} instead of stored (see `tiny_clip.py`).
+  regenerated from `table_seed` = {cfg['table_seed']} instead of stored (see `clip/tiny_clip.py`).
 - Input normalisation: OpenAI CLIP mean/std; any crop is squashed to {px} x {px} (bilinear, antialiased).
 
 ## Training recipe
 - Data: {cfg['n_scenes']} random scenes (seed {cfg['seed']}) of 4-10 objects of the kinds of
-  `pretrain_data.OBJECT_KINDS` (drawn by weight: blocks and bowls 2, the 18 kitting shapes 0.3 each,
+  `clip.pretrain.data.OBJECT_KINDS` (drawn by weight: blocks and bowls 2, the 18 kitting shapes 0.3 each,
   the 20 kit holes 0.1 each, every other kind 1) in all 11 benchmark colours (stand tiles in their
   fixed brown shades, kit holes dark grey on a brown plate piece, blocks sometimes resting in bowls),
-  built by `pretrain_objects` from the tasks' own asset functions and rendered by `gem_lite.sim`
+  built by `clip.pretrain.objects` from the tasks' own asset functions and rendered by `gem_lite.sim`
   from the three RealSense views (240 x 320) and fused top-down (320 x 160), UR5 arm in view;
   {meta['n_train_contexts']} object/part/table context windows from all four sources (a mug's handle
   is its own part context: the mug pixels beyond its 3 cm radius along the handle's axis). Each step
@@ -97,7 +97,7 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
   load average {load} (1/5/15 min) at the end, shared with other jobs (an idle machine is faster).
   torch {meta['torch']}, {meta['date_utc']} UTC. Final training loss {meta['final_loss']:.3f}.
 - Reproduce: `gem-lite clip-pretrain --seed {cfg['seed']} --steps {cfg['steps']} --n-scenes {cfg['n_scenes']}
-  --threads {cfg['threads']}` (or `python -m gem_lite.relevancy.pretrain clip-pretrain ...`). The same
+  --threads {cfg['threads']}` (or `python -m gem_lite.cli clip-pretrain ...`). The same
   seed gives the same scenes, crops, captions and init; float results can differ slightly across
   CPUs, thread counts and torch builds, so re-check the numbers below after retraining.
 

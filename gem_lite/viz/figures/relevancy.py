@@ -1,133 +1,17 @@
-"""Matplotlib figures for the notebooks: every function draws, returns the ``Figure`` and computes
-nothing a reader would need to check (the numbers come from the library; ``viz.lessons`` holds the
-small experiments). The kernel and equivariance figures live in ``plots_models``, re-exported here.
+"""Figures of the relevancy notebooks (02, 03): patch grids, maps, point clouds, hit rates, crops.
 
-Conventions (``gem_lite.perception.geometry``): top-down arrays are (rows along world y, columns
-along world x), drawn with ``imshow`` so row 0 (y_min) is at the top; world extents are passed so
-the axes read in metres. Marks are given as (row u, column v) pixels unless a name says metres.
-pyplot is imported inside each function, so importing this module never picks a backend (in a
-notebook the inline backend shows the returned figure; tests run with Agg).
+Every function draws and returns the ``Figure`` and computes nothing a reader would need to check
+(the numbers come from the library); conventions in ``figures.style``.
 """
 from __future__ import annotations
 
-import textwrap
 from typing import Mapping, Sequence
 
 import numpy as np
 
-TARGET_COLOUR = "white"
-HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR = "lime", "red", "white"
-
-
-def _plt():
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _numpy(x) -> np.ndarray:
-    """torch tensor or array -> numpy (CPU, detached)."""
-    if hasattr(x, "detach"):
-        x = x.detach().cpu().numpy()
-    return np.asarray(x)
-
-
-def world_extent(grid) -> tuple[float, float, float, float]:
-    """imshow extent (left, right, bottom, top) in metres of a top-down grid: x right, y down."""
-    b = np.asarray(grid.bounds)
-    return float(b[0, 0]), float(b[0, 1]), float(b[1, 1]), float(b[1, 0])
-
-
-def to_rgb(features, lim: float | None = None) -> np.ndarray:
-    """(C, H, W) signed features -> (H, W, 3) float in [0, 1]: channels 0-2 (repeated if C < 3),
-    scaled by one limit (default: their largest magnitude) so that zero is mid-grey in all three."""
-    f = _numpy(features).astype(np.float64)
-    if f.ndim != 3:
-        raise ValueError(f"expected (C, H, W) features, got shape {f.shape}")
-    f = f[[i % f.shape[0] for i in range(3)]]
-    lim = max(float(np.abs(f).max()) if lim is None else float(lim), 1e-12)
-    return np.clip(0.5 + 0.5 * f / lim, 0.0, 1.0).transpose(1, 2, 0)
-
-
-def _clean(ax) -> None:
-    ax.set_xticks([])
-    ax.set_yticks([])
-
-
-def plot_views(obs, depth: bool = True):
-    """The camera views of an ``Observation``: RGB in the first row, metric depth in the second."""
-    plt = _plt()
-    views = obs.views
-    rows = 2 if depth else 1
-    fig, axes = plt.subplots(rows, len(views), figsize=(4.2 * len(views), 3.2 * rows), squeeze=False)
-    for j, view in enumerate(views):
-        h, w = view.rgb.shape[:2]
-        axes[0, j].imshow(view.rgb)
-        axes[0, j].set_title(f"{view.camera.name} ({h} x {w})")
-        _clean(axes[0, j])
-        if depth:
-            im = axes[1, j].imshow(view.depth, cmap="magma")
-            axes[1, j].set_title(f"{view.camera.name} depth (m)")
-            fig.colorbar(im, ax=axes[1, j], fraction=0.035)
-            _clean(axes[1, j])
-    fig.tight_layout()
-    return fig
-
-
-def plot_top_down(top, title: str = ""):
-    """The fused top-down ``TopDown`` maps: colormap and heightmap (cm), axes in world metres."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(7.5, 6.5))
-    ext = world_extent(top.grid)
-    axes[0].imshow(top.colormap, extent=ext)
-    axes[0].set_title("colormap")
-    im = axes[1].imshow(100 * top.heightmap, extent=ext, cmap="viridis")
-    axes[1].set_title("heightmap (cm above the table)")
-    fig.colorbar(im, ax=axes[1], fraction=0.07)
-    for ax in axes:
-        ax.set_xlabel("world x (m)")
-    axes[0].set_ylabel("world y (m)  (row u grows downwards)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
-
-
-def plot_task_gallery(tops: Sequence, titles: Sequence[str], ncols: int = 5):
-    """One fused top-down colormap per task (``TopDown`` records), titled by its instruction."""
-    plt = _plt()
-    nrows = -(-len(tops) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(2.6 * ncols, 4.6 * nrows), squeeze=False)
-    for ax, top, title in zip(axes.flat, tops, titles):
-        ax.imshow(top.colormap, extent=world_extent(top.grid))
-        ax.set_title(textwrap.fill(title, 28), fontsize=8)
-    for ax in axes.flat:
-        _clean(ax)
-    fig.tight_layout()
-    return fig
-
-
-def plot_episode(observations: Sequence, actions: Sequence, rewards: Sequence[float] | None = None):
-    """Top-down colormap before each step, the pick (circle) and place (cross) of its action joined
-    by an arrow, and the final state. Poses are drawn in world metres."""
-    plt = _plt()
-    n = len(observations)
-    fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 5.5), squeeze=False)
-    for t, (ax, obs) in enumerate(zip(axes[0], observations)):
-        top = obs.top_down
-        ax.imshow(top.colormap, extent=world_extent(top.grid))
-        _clean(ax)
-        if t < len(actions):
-            a = actions[t]
-            (px, py), (qx, qy) = a.pick.position[:2], a.place.position[:2]
-            ax.plot(px, py, "o", mfc="none", mec="black", ms=14, mew=2)
-            ax.plot(qx, qy, "x", color="black", ms=14, mew=3)
-            ax.annotate("", (qx, qy), (px, py), arrowprops=dict(arrowstyle="->", color="black", lw=1.5))
-            reward = "" if rewards is None else f", reward {rewards[t]:+.2f}"
-            ax.set_title(f"step {t}: pick o -> place x{reward}", fontsize=9)
-        else:
-            ax.set_title("final state", fontsize=9)
-    fig.tight_layout()
-    return fig
+from ...relevancy.metrics import argmax_on_target
+from .style import (HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, TOP_DOWN_ORIGIN, _clean, _numpy, _plt,
+                    show_top_down)
 
 
 def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3), coverage: np.ndarray | None = None):
@@ -161,12 +45,16 @@ def plot_patch_grid(image: np.ndarray, grid, highlight: tuple[int, int] = (2, 3)
 
 def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | None = None,
               target: np.ndarray | None = None, argmax: bool = True, ncols: int | None = None,
-              cmap: str = "viridis", normalise: bool = True, panel_size: float = 3.2, extent=None):
+              cmap: str = "viridis", normalise: bool = True, panel_size: float = 3.2, extent=None,
+              top_down: bool = True):
     """A row (or grid) of 2-D maps with titles.
+
+    top_down: the maps are top-down arrays (drawn with ``TOP_DOWN_ORIGIN``); False for camera
+    views, drawn as ordinary images.
 
     background: an (H, W, 3) image drawn first (its own panel, "image"). target: (H, W) bool of
     the cells of the named object, outlined. argmax: mark each map's maximum, green when it lies
-    on ``target`` (the ``relevancy.tool.argmax_on_target`` rule, without its hole tolerance),
+    on ``target`` (the ``relevancy.metrics.argmax_on_target`` rule, without its hole tolerance),
     red when not, white without a target of the map's shape. A ``None`` map draws a "nothing retrieved" panel. normalise: share [0, 1].
     """
     plt = _plt()
@@ -186,11 +74,12 @@ def plot_maps(maps: Mapping[str, np.ndarray | None], background: np.ndarray | No
             ax.text(0.5, 0.5, "no crop retrieved", ha="center", va="center", transform=ax.transAxes)
             continue
         m = _numpy(m)
+        origin = TOP_DOWN_ORIGIN if top_down else "upper"
         if m.ndim == 3:
-            ax.imshow(m, extent=extent)
+            ax.imshow(m, extent=extent, origin=origin)
         else:
             kw = dict(vmin=0, vmax=1) if normalise else {}
-            ax.imshow(m, cmap=cmap, extent=extent, **kw)
+            ax.imshow(m, cmap=cmap, extent=extent, origin=origin, **kw)
             if argmax:
                 u, v = np.unravel_index(int(np.nanargmax(m)), m.shape)
                 if target is None or target.shape != m.shape:
@@ -232,7 +121,7 @@ def plot_point_cloud(points: np.ndarray, values: np.ndarray, max_points: int = 1
 
 
 def plot_rates(rates: Mapping[str, tuple[float, float]], n_scenes: int, title: str = ""):
-    """Grouped bars of (pick rate, place rate) per setting, in percent (``lessons.hit_rates``)."""
+    """Grouped bars of (pick rate, place rate) per setting, in percent (``relevancy.metrics.hit_rates``)."""
     plt = _plt()
     names = list(rates)
     fig, ax = plt.subplots(figsize=(1.6 * len(names) + 2.5, 3.2))
@@ -256,11 +145,11 @@ def plot_crop_sources(colormap: np.ndarray, pixels: Sequence[tuple[int, int]], p
     from matplotlib.patches import Rectangle
 
     fig, ax = plt.subplots(figsize=(3.6, 6.2))
-    ax.imshow(colormap)
+    show_top_down(ax, colormap)
     half = crop_size // 2
     for (u, v), phrase in zip(pixels, phrases):
         ax.add_patch(Rectangle((v - half - 0.5, u - half - 0.5), crop_size, crop_size, fill=False, ec="white", lw=1.5))
-        ax.annotate(phrase, (v, u - half), xytext=(0, 3), textcoords="offset points", color="white",
+        ax.annotate(phrase, (v, u + half), xytext=(0, 3), textcoords="offset points", color="white",
                     ha="center", va="bottom", fontsize=8)
     ax.set_title(title, fontsize=9)
     _clean(ax)
@@ -280,7 +169,7 @@ def plot_crop_gallery(crops: np.ndarray, titles: Sequence[str], ncols: int = 8, 
     for ax in axes.flat:
         ax.axis("off")
     for ax, crop, title in zip(axes.flat, crops[:n], titles[:n]):
-        ax.imshow(crop)
+        show_top_down(ax, crop)
         ax.set_title(title, fontsize=8)
     fig.tight_layout()
     return fig
@@ -310,7 +199,7 @@ def plot_retrieval(phrases: Sequence[str], best_scores: Sequence[float], best_ph
 
 
 def plot_sweeps(results: Mapping[str, object]):
-    """``lessons.SweepResult`` per setting, one panel each: pick and place argmax-on-target rates
+    """``relevancy.metrics.SweepResult`` per setting, one panel each: pick and place argmax-on-target rates
     against the text-visual ratio w, with the fraction of phrases that retrieved a crop."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(results), figsize=(4.3 * len(results), 3.4), squeeze=False, sharey=True)
@@ -327,6 +216,36 @@ def plot_sweeps(results: Mapping[str, object]):
     return fig
 
 
-# The figures of the models notebook live in their own module (file size); one namespace here.
-from .plots_models import (plot_action_map, plot_argmax_track, plot_errors, plot_kernel_stack,  # noqa: E402
-                           plot_report_bars)
+def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
+    """Matplotlib figure: the views and top-down colormap, then per phrase its textual, visual and
+    fused maps with the target outlined (white) and the argmax marked (x: green on target, red off)."""
+    plt = _plt()
+    seg = obs.top_down.segmentation
+    fig, axes = plt.subplots(3, 4, figsize=(13, 12), gridspec_kw={"height_ratios": [0.8, 1.6, 1.6]})
+    for ax, view in zip(axes[0], obs.views):
+        ax.imshow(view.rgb)
+        ax.set_title(view.camera.name)
+    show_top_down(axes[0, 3], obs.top_down.colormap)
+    axes[0, 3].set_title("top-down colormap")
+    for row, (pm, bodies) in zip(axes[1:], ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"]))):
+        target = np.isin(seg, list(bodies))
+        panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
+        show_top_down(row[0], obs.top_down.colormap)
+        row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
+        row[0].set_title(f"target: {pm.phrase!r}")
+        for ax, (name, m) in zip(row[1:], panels):
+            if m is None:
+                ax.text(0.5, 0.5, "no crop retrieved\n(fused = textual)", ha="center", va="center")
+                ax.set_title(name)
+                continue
+            show_top_down(ax, m, vmin=0, vmax=1, cmap="viridis")
+            ax.contour(target, levels=[0.5], colors="white", linewidths=1)
+            (u, v), hit = argmax_on_target(m, seg, bodies)
+            ax.plot(v, u, "x", color="lime" if hit else "red", ms=12, mew=3)
+            ax.set_title(f"{name}: {'on' if hit else 'off'} target")
+    for ax in axes.flat:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
