@@ -134,8 +134,9 @@ class ObservationPatches:
 
 
 VIEW_ORDER = ("front", "left", "right")
-"""The rig's camera views in the order a smaller rig keeps them: the front view first (paper
-Sec. IV, Table V: of the single views, the front one, facing the robot across the table, worked best)."""
+"""The rig's camera views in the order a smaller rig keeps them: the front view first (the paper's
+ablation study, Table V: of the single views, the front one, facing the robot across the table,
+worked best)."""
 
 
 def first_views(n: int) -> tuple[str, ...] | None:
