@@ -1,6 +1,6 @@
 """Imports flow one way: each layer imports only the layers before it, and no module circle exists.
 
-    perception -> sim -> clip -> relevancy -> models -> training -> viz
+    perception -> sim -> clip -> relevancy -> models -> training -> viz -> experiments
 
 perception holds the conventions both sides share (geometry, Observation, Action, instruction
 templates); sim is the benchmark. The method does not see the simulator: clip (except its
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import gem_lite
 
-ORDER = ["perception", "sim", "clip", "relevancy", "models", "training", "viz"]
-SIM_USERS = ("sim", "clip.pretrain", "training", "viz")
+ORDER = ["perception", "sim", "clip", "relevancy", "models", "training", "viz", "experiments"]
+SIM_USERS = ("sim", "clip.pretrain", "training", "viz", "experiments")
 """The only packages that may import gem_lite.sim."""
 ROOT = Path(gem_lite.__file__).parent
 
@@ -107,7 +107,7 @@ def test_the_checker_sees_a_planted_relevancy_to_sim_import():
     fake.write_text("from ..sim import env\n")
     try:
         assert layer_violations(import_graph()) == [
-            "relevancy._tmp_violation imports sim.env (only sim, clip.pretrain, training, viz may import the simulator)"]
+            "relevancy._tmp_violation imports sim.env (only sim, clip.pretrain, training, viz, experiments may import the simulator)"]
     finally:
         fake.unlink()
 

@@ -26,7 +26,7 @@ from tqdm.auto import tqdm
 from ..perception.geometry import wrap_angle
 from ..perception.observation import Observation
 from ..models import Ablation
-from ..relevancy.extractor import RelevancyConfig
+from ..relevancy.extractor import VIEW_ORDER, RelevancyConfig, first_views
 from ..relevancy.language import parse_instruction
 from ..sim.dataset import Episode
 from .augment import SE2, TopDownSample, augment, random_se2
@@ -58,9 +58,11 @@ def dense_clip(extractor, obs: Observation, stride: int = DENSE_STRIDE) -> torch
     return F.avg_pool2d(torch.from_numpy(extractor.dense_features(obs))[None], stride)[0]
 
 
-def relevancy_config(ablation: Ablation) -> RelevancyConfig:
-    """The kit's relevancy settings with the Table III relevancy switches of ``ablation`` applied."""
-    return RelevancyConfig(multi_view=ablation.relevancy_views == "multi", use_visual=ablation.use_visual_relevancy)
+def relevancy_config(ablation: Ablation, views: int = len(VIEW_ORDER)) -> RelevancyConfig:
+    """The kit's relevancy settings with the Table III relevancy switches of ``ablation`` applied;
+    views: the multi-view textual map uses the first ``views`` camera views, front first (Table V)."""
+    return RelevancyConfig(multi_view=ablation.relevancy_views == "multi", use_visual=ablation.use_visual_relevancy,
+                           view_names=first_views(views))
 
 
 def phrase_inputs(obs: Observation, pick: str, place: str, extractor, relevancy: bool = True,
