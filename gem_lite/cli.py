@@ -149,7 +149,7 @@ def cmd_benchmark(args) -> None:
         print(f"wrote {write_report(args.results)}")
         return
     if args.table is None:
-        raise ValueError("give --table 1, 3 or 5 (the cells to run), or --report (the page from the records)")
+        raise InputError("give --table 1, 3 or 5 (the cells to run), or --report (the page from the records)")
     cells = table_cells(args.table, args.only_priority)
     if args.dry_run:
         records = load_records(args.results)

@@ -26,6 +26,7 @@ import json
 from dataclasses import dataclass
 
 from ..config import ConfigBase
+from ..errors import InputError
 from ..relevancy.extractor import VIEW_ORDER
 from ..sim.tasks import TASKS
 from ..training.run import TrainSpec
@@ -58,7 +59,7 @@ class Cell(ConfigBase):
     def __post_init__(self):
         self.spec()  # unknown task, model, ablation or views raise here, naming the fix
         if not self.eval_tasks or self.episodes < 1 or self.steps < 1:
-            raise ValueError(f"a cell needs eval tasks, episodes >= 1 and steps >= 1; got {self.eval_tasks}, "
+            raise InputError(f"a cell needs eval tasks, episodes >= 1 and steps >= 1; got {self.eval_tasks}, "
                              f"episodes={self.episodes}, steps={self.steps}")
 
     @property
@@ -161,7 +162,7 @@ def table_entries(table: int) -> list[Entry]:
     """Every entry of paper Table ``table`` (1, 3 or 5), in the paper's row order per demos."""
     builders = {1: _table_i, 3: _table_iii, 5: _table_v}
     if table not in builders:
-        raise ValueError(f"unknown table {table}; the benchmark reproduces Tables {', '.join(map(str, TABLES))}")
+        raise InputError(f"unknown table {table}; the benchmark reproduces Tables {', '.join(map(str, TABLES))}")
     return builders[table]()
 
 

@@ -13,6 +13,7 @@ from typing import Iterator
 
 import torch
 
+from ..errors import InputError
 from ..sim.env import Environment
 from ..sim.rollout import run_episode
 from ..training.agent import load_agent
@@ -40,7 +41,7 @@ def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1) -> It
     """Yield ``_episode`` results of the checkpoint on each (task, seed) job, as they finish
     (any order when workers > 1). The agent is checked against every task before the first episode."""
     if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}")
+        raise InputError(f"workers must be at least 1, got {workers}")
     if not jobs:
         return
     agent = load_agent(ckpt)

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import torch
 
+from ..errors import MissingError
 from .cells import Cell
 from .runner import DEFAULT_WORK, prepare_data, run_cell
 
@@ -53,7 +54,7 @@ def submitit_executor(folder: str | Path, cluster: str | None = None, workers: i
     try:
         import submitit
     except ImportError as err:
-        raise RuntimeError("--engine submitit needs submitit: pip install -e '.[cluster]' "
+        raise MissingError("--engine submitit needs submitit: pip install -e '.[cluster]' "
                            "(or pip install 'submitit>=1.5')") from err
     executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
     executor.update_parameters(name="gem-lite-cell", timeout_min=timeout_min, cpus_per_task=workers,

@@ -147,7 +147,7 @@ def first_views(n: int) -> tuple[str, ...] | None:
     """``RelevancyConfig.view_names`` for relevancy from the first ``n`` of ``VIEW_ORDER``; None (all
     views, the default config) for all three."""
     if not 1 <= n <= len(VIEW_ORDER):
-        raise ValueError(f"views must be 1 to {len(VIEW_ORDER)} (of {', '.join(VIEW_ORDER)}), got {n}")
+        raise InputError(f"views must be 1 to {len(VIEW_ORDER)} (of {', '.join(VIEW_ORDER)}), got {n}")
     return None if n == len(VIEW_ORDER) else VIEW_ORDER[:n]
 
 
