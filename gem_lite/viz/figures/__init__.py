@@ -15,5 +15,5 @@ from .relevancy import (plot_crop_gallery, plot_crop_sources, plot_maps, plot_pa
 from .models import (draw_action_map, draw_pose, plot_action_map, plot_argmax_track, plot_errors,
                      plot_kernel_stack, plot_report_bars)
 from .training import (action_maps_figure, augmentation_figure, draw_labels, draw_sample,
-                       language_kernels_figure, learning_curve_figure, relevancy_figure,
+                       language_kernels_figure, learning_curve_figure, loss_figure, relevancy_figure,
                        sample_efficiency_figure, scores_figure, show_map, to_png)

@@ -226,3 +226,27 @@ def sample_efficiency_figure(results: dict, names: dict[str, str] | None = None,
 __all__ = ["action_maps_figure", "augmentation_figure", "draw_labels", "draw_sample",
            "learning_curve_figure", "relevancy_figure", "sample_efficiency_figure", "scores_figure",
            "show_map", "to_png"]
+
+
+def loss_figure(probs, cell, counted, title: str = "") -> Figure:
+    """The pick loss on one example: ``probs`` (n, h, w) softmax of the native map over every cell and
+    bin, ``cell`` (row, col) the demonstrated cell on that grid, ``counted`` (n,) bool the bins the
+    loss counts as that grasp (``models.actions.symmetric_bins``). Left: the probability summed over
+    bins (log scale), the label's cell marked; right: each bin's probability at that cell."""
+    p = np.asarray(probs, dtype=np.float64)
+    counted = np.asarray(counted, dtype=bool)
+    u, v = int(cell[0]), int(cell[1])
+    fig = Figure(figsize=(8.5, 4.2))
+    ax_map, ax_bins = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.6]})
+    show_top_down(ax_map, np.log10(p.sum(0) + 1e-12), cmap="magma")
+    ax_map.plot(v, u, "o", ms=9, mfc="none", mec=PICK_COLOR, mew=2)
+    ax_map.set_title("log10 p(cell), summed over bins", fontsize=9)
+    ax_map.set_axis_off()
+    n = len(p)
+    ax_bins.bar(np.arange(n), p[:, u, v], color=[PICK_COLOR if c else "0.7" for c in counted])
+    ax_bins.set_xticks(range(0, n, max(1, n // 8)), [f"{360 * i / n:.0f}" for i in range(0, n, max(1, n // 8))])
+    ax_bins.set_xlabel("pick yaw bin (deg); coloured: the bins the loss counts")
+    ax_bins.set_ylabel("p(label cell, bin)")
+    ax_bins.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
