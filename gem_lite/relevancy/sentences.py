@@ -47,7 +47,7 @@ POLITE = ("please", "could you", "can you", "would you", "will you", "kindly", "
 
 SYNONYMS: dict[str, str] = {
     # objects a person names -> the kit's words
-    "cube": "block", "brick": "block", "box-shaped block": "block",
+    "cube": "block", "brick": "block",
     "container": "box", "crate": "box", "bin": "box", "carton": "box", "basket": "box",
     "dish": "bowl", "basin": "bowl",
     "cup": "mug", "teacup": "mug",
