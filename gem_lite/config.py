@@ -19,7 +19,7 @@ ASSETS_DIR = PACKAGE_DIR.parent / "assets"
 
 
 def fast_mode() -> bool:
-    """True when ``GEM_LITE_FAST=1`` (CI and nbmake): notebooks and benchmarks shrink their sizes."""
+    """True when ``GEM_LITE_FAST=1`` (CI and the notebook tests): notebooks and benchmarks shrink their sizes."""
     return os.environ.get("GEM_LITE_FAST", "0") == "1"
 
 

@@ -1,4 +1,4 @@
-"""The notebooks' house rules, checked on the committed files (running them is ``pytest --nbmake``).
+"""The notebooks: their house rules, checked on the committed files, and each one executed (below).
 
 Every ``notebooks/NN_name.ipynb`` must be committed without outputs or execution counts, use the
 ``python3`` kernel, read fast mode in exactly one settings cell (its first code cell, calling
@@ -39,7 +39,7 @@ def problems(nb: dict) -> list[str]:
     out = []
     kernel = nb.get("metadata", {}).get("kernelspec", {}).get("name")
     if kernel != "python3":
-        out.append(f"kernel is {kernel!r}, not 'python3' (nbmake and a clean clone only know python3)")
+        out.append(f"kernel is {kernel!r}, not 'python3' (a clean clone only knows python3)")
     if "widgets" in nb.get("metadata", {}):
         out.append("metadata holds saved widget state (an output): clear it before committing")
     code = [c for c in nb.get("cells", []) if c.get("cell_type") == "code"]

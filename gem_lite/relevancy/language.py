@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 from ..perception.instructions import TEMPLATES
-from .sentences import SentenceError, noun_phrase, parse_sentence
+from .sentences import SentenceError, noun_phrase, parse_sentence, singular
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,8 @@ class Goals:
 
 def _singular(words: str) -> str:
     """'blocks' -> 'block', 'red and blue blocks' -> 'red and blue block' (last word only)."""
-    return re.sub(r"(block|ring|mug|shape)s$", r"\1", words)
+    *rest, last = words.split(" ")
+    return " ".join([*rest, singular(last)])
 
 
 _COMPILED = tuple((t, re.compile(t.pattern + r"$")) for t in TEMPLATES)
