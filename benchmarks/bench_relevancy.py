@@ -13,8 +13,8 @@ Prints, with the bundled tiny-sim checkpoint:
    and multi-view fused (textual + visual, crop database from that task's oracle demos on train seeds);
 3. the time of ``RelevancyExtractor.maps`` on a fresh observation (three views + top-down, two
    phrases, cache empty), median over scenes, and once with random-init ViT-B-32 (real-CLIP CPU cost);
-4. with --compare: the same rates and times for other settings (``VARIANTS_OF_DEFAULT``: patch
-   sizes, strides, P^-1, view merges, smoothing; "all" runs every one).
+4. with --compare: the same rates and times for other settings (``variants_of_default``: patch
+   sizes, strides, P^-1, view merges, smoothing sigma, w, tau; "all" runs every one).
 Single torch thread (the 2-core machine is shared); the load average is printed with the times.
 
 What "seen" and "unseen" mean here: tiny-sim was pretrained on the kit's own renders with all 11
@@ -61,6 +61,14 @@ def caption_accuracy(backend, n_scenes: int) -> dict:
 def variants_of_default(base: RelevancyConfig) -> dict[str, RelevancyConfig]:
     return {
         "no smoothing": replace(base, smooth_sigma=0.0),
+        "smoothing sigma=3": replace(base, smooth_sigma=3.0),
+        "smoothing sigma=8": replace(base, smooth_sigma=8.0),
+        "top-down p=24": replace(base, patch_size=24),
+        "top-down p=40": replace(base, patch_size=40),
+        "w=0.6": replace(base, text_visual_ratio=0.6),
+        "w=1 (textual only)": replace(base, text_visual_ratio=1.0),
+        "tau=0.975": replace(base, retrieval_threshold=0.975),
+        "tau=0.99": replace(base, retrieval_threshold=0.99),
         "views p=24 s=16": replace(base, view_patch_size=24, view_stride=16),
         "views p=24 s=24": replace(base, view_patch_size=24, view_stride=24),
         "views p=32 s=32": replace(base, view_patch_size=32, view_stride=32),

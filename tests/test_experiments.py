@@ -83,6 +83,42 @@ def test_cell_names_are_unique_and_bad_cells_fail_clearly():
         Cell(("no-such-task",), (SEEN,))
 
 
+def test_a_val_cell_shares_the_checkpoint_and_scores_val_seeds(tiny, monkeypatch):
+    cell, record, root = tiny
+    val = replace(cell, split="val", episodes=1)
+    assert val.train_name == cell.train_name and val.name != cell.name and "_val_" in val.name
+    assert replace(cell, lr=1e-3).train_name != cell.train_name  # a training setting: another model
+    with pytest.raises(ValueError, match="split"):
+        replace(cell, split="train")
+    monkeypatch.setattr(runner, "prepare_data", lambda *a, **k: None)
+    calls = []
+    real = episodes_module._episode
+    monkeypatch.setattr(episodes_module, "_episode", lambda job: calls.append(job) or real(job))
+    monkeypatch.setattr(runner, "train", lambda spec, data, ckpt, config, progress: _Finished(ckpt))  # no retraining
+    scored = run_cell(val, root / "results", root / "data", 1, root / "work")
+    assert calls == [(SEEN, 1, "val"), (UNSEEN, 1, "val")]
+    assert scored["eval"]["split"] == "val" and scored["eval"]["seeds"] == [1]
+    assert finished_record(root / "results", cell) == record  # the test record is untouched
+
+
+class _Finished:
+    """What ``runner.run_cell`` reads of a trainer whose checkpoint already exists."""
+
+    def __init__(self, ckpt):
+        assert Path(ckpt).exists()
+        self.step, self.history, self.selection = 10, [{"loss": 0.0}], {}
+        self.run = {"train_seeds": [0, 2]}
+
+
+def test_sample_efficiency_cells_at_10_demos_are_table_i_cells():
+    from gem_lite.experiments.cells import sample_efficiency_cells
+
+    cells = sample_efficiency_cells()
+    table_i = set(e.cell for e in table_entries(1))
+    assert {c for c in cells if c.demos == 10} <= table_i and len([c for c in cells if c.demos == 10]) == 3
+    assert {c.episodes for c in cells if c.demos != 10} == {20} and not {c for c in cells if c.demos != 10} & table_i
+
+
 # ----- the views option (Table V) --------------------------------------------------------------------
 def test_views_choose_the_first_cameras_front_first(env):
     assert relevancy_config(Ablation(), 1).view_names == ("front",)
@@ -120,7 +156,7 @@ def test_a_cell_writes_one_complete_record(tiny, env):
     assert len(record["commit"]) >= 40 and record["machine"]["eval_workers"] == 1
     assert record["eval"]["cpu_s"] > 0 and record["train"]["wall_s"] > 0 and "load_average_start" in record["machine"]
     # the views option reached the checkpoint: the agent's relevancy reads the front and left views
-    agent = load_agent(root / "work" / cell.name / "model.ckpt")
+    agent = load_agent(root / "work" / cell.train_name / "model.ckpt")
     obs, _ = env.reset(SEEN, 10001, "test")
     assert [v.camera.name for v in agent.extractor.patch_embeddings(obs).view_obs.views] == ["front", "left"]
 
@@ -145,8 +181,9 @@ def test_a_finished_cell_is_skipped_and_other_settings_are_not(tiny, monkeypatch
 def test_an_interrupted_evaluation_resumes_where_it_stopped(tiny, monkeypatch, tmp_path):
     cell, record, root = tiny
     work = tmp_path / "work" / cell.name
-    work.mkdir(parents=True)
-    shutil.copy(root / "work" / cell.name / "model.ckpt", work / "model.ckpt")  # trained; evaluation not begun
+    (tmp_path / "work" / cell.train_name).mkdir(parents=True)
+    shutil.copy(root / "work" / cell.train_name / "model.ckpt", tmp_path / "work" / cell.train_name / "model.ckpt")
+    # trained; evaluation not begun
     real, calls = episodes_module._episode, []
 
     def episode(job, stop_after=None):
@@ -163,14 +200,14 @@ def test_an_interrupted_evaluation_resumes_where_it_stopped(tiny, monkeypatch, t
     calls.clear()
     monkeypatch.setattr(episodes_module, "_episode", episode)
     resumed = run_cell(cell, tmp_path / "results", root / "data", 1, tmp_path / "work")
-    assert calls == [(UNSEEN, 10001), (UNSEEN, 10003)]  # only the episodes not done
+    assert calls == [(UNSEEN, 10001, "test"), (UNSEEN, 10003, "test")]  # only the episodes not done
     assert resumed["train"]["resumed"] and resumed["train"]["steps"] == 10
     assert [e["reward"] for e in resumed["episodes"]] == [e["reward"] for e in record["episodes"]]
 
 
 def test_two_workers_give_the_same_episodes_as_one(tiny):
     cell, _, root = tiny
-    ckpt = str(root / "work" / cell.name / "model.ckpt")
+    ckpt = str(root / "work" / cell.train_name / "model.ckpt")
     jobs = [(SEEN, 10001), (SEEN, 10003), (UNSEEN, 10001), (UNSEEN, 10005)]
     one = sorted(run_episodes(ckpt, jobs, 1), key=lambda e: jobs.index((e["task"], e["seed"])))
     two = sorted(run_episodes(ckpt, jobs, 2), key=lambda e: jobs.index((e["task"], e["seed"])))

@@ -42,8 +42,12 @@ BOWL = "put-block-in-bowl"
 @dataclass(frozen=True)
 class Cell(ConfigBase):
     """One job. train_tasks: one task (or every task: GEM-multi); eval_tasks: the variants scored,
-    ``episodes`` test seeds each. model: ``training.policies.POLICIES``; ablation, views: see
-    ``training.run.TrainSpec``; steps, seed: ``TrainConfig``; val_demos: validation demos per task."""
+    ``episodes`` seeds of ``split`` each (test for the tables; val to choose a setting,
+    ``benchmarks/choose_recipe.py``). model: ``training.policies.POLICIES``; ablation, views: see
+    ``training.run.TrainSpec``; steps, seed, lr: ``TrainConfig``; val_demos: validation demos per task.
+
+    Every cell trains with checkpoint selection on val episodes in the simulator (``TrainConfig``'s
+    select_every / select_episodes: 10 val episodes every 200 steps, about 90 CPU-s per 800-step run)."""
 
     train_tasks: tuple[str, ...]
     eval_tasks: tuple[str, ...]
@@ -55,12 +59,19 @@ class Cell(ConfigBase):
     seed: int = 0
     episodes: int = 50
     val_demos: int = 4
+    lr: float = TrainConfig.lr
+    select_every: int = 200
+    select_episodes: int = 10
+    split: str = "test"
 
     def __post_init__(self):
         self.spec()  # unknown task, model, ablation or views raise here, naming the fix
-        if not self.eval_tasks or self.episodes < 1 or self.steps < 1:
-            raise InputError(f"a cell needs eval tasks, episodes >= 1 and steps >= 1; got {self.eval_tasks}, "
-                             f"episodes={self.episodes}, steps={self.steps}")
+        self.train_config()  # so do bad steps, lr or selection settings
+        if not self.eval_tasks or self.episodes < 1:
+            raise InputError(f"a cell needs eval tasks and episodes >= 1; got {self.eval_tasks}, "
+                             f"episodes={self.episodes}")
+        if self.split not in EVAL_SPLITS:
+            raise InputError(f"a cell evaluates on {' or '.join(EVAL_SPLITS)} seeds, got split={self.split!r}")
 
     @property
     def row(self) -> str:
@@ -75,15 +86,31 @@ class Cell(ConfigBase):
         parts = [self.model, train, f"d{self.demos}"]
         parts += [self.ablation] if self.ablation != "none" else []
         parts += [f"v{self.views}"] if self.views != len(VIEW_ORDER) else []
-        digest = hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:8]
-        return "_".join(parts + [digest])
+        parts += [self.split] if self.split != "test" else []
+        return "_".join(parts + [_digest(self.to_dict())])
+
+    @property
+    def train_name(self) -> str:
+        """The id of the trained model alone: cells that differ only in how they are evaluated
+        (eval_tasks, episodes, split) share it, and so share one checkpoint."""
+        settings = {k: v for k, v in self.to_dict().items() if k not in EVAL_FIELDS}
+        return f"{self.model}_{_digest(settings)}"
 
     def spec(self) -> TrainSpec:
         return TrainSpec(self.train_tasks, self.demos, self.model, self.ablation, n_val=self.val_demos,
                          views=self.views)
 
     def train_config(self) -> TrainConfig:
-        return TrainConfig(steps=self.steps, seed=self.seed)
+        return TrainConfig(steps=self.steps, seed=self.seed, lr=self.lr, select_every=self.select_every,
+                           select_episodes=self.select_episodes)
+
+
+EVAL_SPLITS = ("test", "val")
+EVAL_FIELDS = ("eval_tasks", "episodes", "split")
+
+
+def _digest(settings: dict) -> str:
+    return hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
 
 
 @dataclass(frozen=True)
@@ -158,6 +185,14 @@ def _table_v() -> list[Entry]:
     return entries
 
 
+def sample_efficiency_cells(models: tuple[str, ...] = ("gem", "transporter-lan", "cliport"),
+                            demos: tuple[int, ...] = (1, 5, 10)) -> list[Cell]:
+    """put-block-in-bowl at each number of demos (``benchmarks/sample_efficiency.py``): 50 test
+    episodes per variant at 10 demos (Table I's own cells), 20 at 1 and 5 (ours; not in the paper)."""
+    train, evals = task_variants()[BOWL]
+    return [Cell((train,), evals, model, n, episodes=50 if n == 10 else 20) for n in demos for model in models]
+
+
 def table_entries(table: int) -> list[Entry]:
     """Every entry of paper Table ``table`` (1, 3 or 5), in the paper's row order per demos."""
     builders = {1: _table_i, 3: _table_iii, 5: _table_v}
@@ -184,4 +219,5 @@ def table_cells(table: int, max_priority: int | None = None) -> list[Cell]:
     return sorted(cells, key=lambda c: best[c])
 
 
-__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "table_cells", "table_entries", "task_variants"]
+__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "sample_efficiency_cells", "table_cells",
+           "table_entries", "task_variants"]

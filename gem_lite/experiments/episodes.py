@@ -27,19 +27,19 @@ def _start(ckpt: str, agent=None) -> None:
     _worker["env"] = Environment()
 
 
-def _episode(job: tuple[str, int]) -> dict:
-    """One test episode: {task, seed, reward, steps, cpu_s, wall_s, actions}."""
-    task, seed = job
+def _episode(job: tuple[str, int, str]) -> dict:
+    """One episode (task, seed, split): {task, seed, reward, steps, cpu_s, wall_s, actions}."""
+    task, seed, split = job
     t0, c0 = time.perf_counter(), time.process_time()
-    record = run_episode(_worker["env"], _worker["agent"], task, seed, "test")
+    record = run_episode(_worker["env"], _worker["agent"], task, seed, split)
     return {"task": task, "seed": seed, "reward": record.total_reward, "steps": len(record.actions),
             "cpu_s": time.process_time() - c0, "wall_s": time.perf_counter() - t0,
             "actions": [a.to_dict() for a in record.actions]}
 
 
-def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1) -> Iterator[dict]:
-    """Yield ``_episode`` results of the checkpoint on each (task, seed) job, as they finish
-    (any order when workers > 1). The agent is checked against every task before the first episode."""
+def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1, split: str = "test") -> Iterator[dict]:
+    """Yield ``_episode`` results of the checkpoint on each (task, seed) job of ``split``, as they
+    finish (any order when workers > 1). The agent is checked against every task before the first episode."""
     if workers < 1:
         raise InputError(f"workers must be at least 1, got {workers}")
     if not jobs:
@@ -47,6 +47,7 @@ def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1) -> It
     agent = load_agent(ckpt)
     for task in dict.fromkeys(task for task, _ in jobs):
         agent.check_task(task)  # a wrong task fails here, not inside a worker
+    jobs = [(task, seed, split) for task, seed in jobs]
     if workers == 1:
         threads = torch.get_num_threads()
         _start(str(ckpt), agent)

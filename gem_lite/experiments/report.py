@@ -17,7 +17,7 @@ import numpy as np
 
 from ..io import atomic_write_bytes
 from .paper import TABLE_V
-from .cells import MODEL_NAMES, TABLES, Cell, Entry, table_cells, table_entries
+from .cells import BOWL, MODEL_NAMES, TABLES, Cell, Entry, sample_efficiency_cells, table_cells, table_entries
 
 BOOTSTRAP = 2000
 TITLES = {1: "Table I: CLIPort benchmark tasks", 3: "Table III: ablations on stack-block-pyramid-seq",
@@ -47,6 +47,18 @@ def record_of(records: dict[str, dict], cell: Cell) -> dict | None:
     """The cell's record when it was made with exactly these settings."""
     record = records.get(cell.name)
     return record if record is not None and record["cell"] == json.loads(json.dumps(cell.to_dict())) else None
+
+
+def sample_efficiency(records: dict[str, dict]) -> dict[str, dict]:
+    """The measured ``cells.sample_efficiency_cells`` in ``viz.figures.sample_efficiency_figure``'s
+    layout: {"<model>-<demos>": {"scores": {"seen-colors": score, "unseen-colors": score}}}."""
+    out = {}
+    for cell in sample_efficiency_cells():
+        record = record_of(records, cell)
+        if record is not None:
+            scores = {task.removeprefix(f"{BOWL}-"): score for task, score in record["scores"].items()}
+            out[f"{cell.model}-{cell.demos}"] = {"scores": scores, "episodes": cell.episodes}
+    return out
 
 
 def score_interval(rewards: list[float]) -> tuple[float, float, float]:
@@ -229,4 +241,5 @@ def write_report(results_dir: str | Path) -> Path:
     return atomic_write_bytes(results_dir / "README.md", report_markdown(records).encode())
 
 
-__all__ = ["estimate_cpu_s", "load_records", "record_of", "report_markdown", "score_interval", "write_report"]
+__all__ = ["estimate_cpu_s", "load_records", "record_of", "report_markdown", "sample_efficiency", "score_interval",
+           "write_report"]

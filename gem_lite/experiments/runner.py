@@ -7,10 +7,11 @@ Files:
 | path | what |
 |---|---|
 | ``RESULTS/cells/NAME.json`` | the record (committed): settings, seeds, commit, times, load, per-episode rewards |
-| ``WORK/NAME/model.ckpt`` | the checkpoint (resumed by ``training.run.train``) |
-| ``WORK/NAME/episodes.json`` | the test episodes done so far (an interrupted evaluation resumes from it) |
+| ``WORK/TRAIN_NAME/model.ckpt`` | the checkpoint (resumed by ``training.run.train``; ``Cell.train_name``: cells that differ only in their evaluation share it) |
+| ``WORK/NAME/episodes.json`` | the episodes done so far (an interrupted evaluation resumes from it) |
 
-A cell whose record exists with the same settings is skipped. Every write is atomic.
+A cell whose record exists with the same settings is skipped. Every write is atomic. Two cells that
+share a checkpoint must not run at the same time (the second would resume a checkpoint being written).
 """
 from __future__ import annotations
 
@@ -77,21 +78,22 @@ def git_commit() -> str:
 
 
 def evaluate_cell(cell: Cell, ckpt: Path, partial: Path, workers: int = 1, progress: bool = False) -> list[dict]:
-    """Every (eval task, test seed) episode of the cell, resuming from ``partial`` (written after
+    """Every (eval task, seed of ``cell.split``) episode of the cell, resuming from ``partial`` (written after
     each episode). Returns the episode results in (task, seed) order, without their actions."""
     settings = _settings(cell)
     done = json.loads(partial.read_text()) if partial.exists() else {}
     episodes = done.get("episodes", []) if done.get("cell") == settings else []
     have = {(e["task"], e["seed"]) for e in episodes}
-    jobs = [(t, s) for t in cell.eval_tasks for s in split_seeds("test", cell.episodes) if (t, s) not in have]
-    for result in run_episodes(str(ckpt), jobs, workers):
+    seeds = split_seeds(cell.split, cell.episodes)
+    jobs = [(t, s) for t in cell.eval_tasks for s in seeds if (t, s) not in have]
+    for result in run_episodes(str(ckpt), jobs, workers, cell.split):
         result.pop("actions")
         episodes.append(result)
         atomic_write_json(partial, {"cell": settings, "episodes": episodes})
         if progress:
             print(f"{cell.name}: {result['task']} seed {result['seed']} reward {result['reward']:.2f} "
                   f"({len(episodes)}/{len(cell.eval_tasks) * cell.episodes})")
-    order = {(t, s): i for i, (t, s) in enumerate((t, s) for t in cell.eval_tasks for s in split_seeds("test", cell.episodes))}
+    order = {(t, s): i for i, (t, s) in enumerate((t, s) for t in cell.eval_tasks for s in seeds)}
     return sorted(episodes, key=lambda e: order[(e["task"], e["seed"])])
 
 
@@ -102,7 +104,7 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     if record is not None:
         return record
     work = Path(work_dir) / cell.name
-    ckpt = work / "model.ckpt"
+    ckpt = Path(work_dir) / cell.train_name / "model.ckpt"
     machine = {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
                "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
                "torch": torch.__version__, "platform": platform.platform()}
@@ -121,8 +123,9 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     record = {
         "name": cell.name, "cell": _settings(cell), "commit": git_commit(), "scores": scores, "collect": collect_time,
         "train": {**train_time, "steps": trainer.step, "resumed": resumed, "train_seeds": trainer.run["train_seeds"],
-                  "final_loss": trainer.history[-1]["loss"] if trainer.history else None},
-        "eval": {**eval_time, "split": "test", "seeds": split_seeds("test", cell.episodes)},
+                  "final_loss": trainer.history[-1]["loss"] if trainer.history else None,
+                  "selection": trainer.selection},
+        "eval": {**eval_time, "split": cell.split, "seeds": split_seeds(cell.split, cell.episodes)},
         "machine": machine, "episodes": episodes,
     }
     atomic_write_json(record_path(results_dir, cell), record)
