@@ -13,8 +13,8 @@ Prints, with the bundled tiny-sim checkpoint:
    and multi-view fused (textual + visual, crop database from that task's oracle demos on train seeds);
 3. the time of ``RelevancyExtractor.maps`` on a fresh observation (three views + top-down, two
    phrases, cache empty), median over scenes, and once with random-init ViT-B-32 (real-CLIP CPU cost);
-4. with --compare: the same rates and times for other settings (``variants_of_default``: patch
-   sizes, strides, P^-1, view merges, smoothing sigma, w, tau; "all" runs every one).
+4. with --compare: the same rates and times for other settings (``VARIANTS``: patch sizes,
+   strides, P^-1, view merges, smoothing sigma, w, tau; "A+B" combines two; "all" runs every one).
 Single torch thread (the 2-core machine is shared); the load average is printed with the times.
 
 What "seen" and "unseen" mean here: tiny-sim was pretrained on the kit's own renders with all 11
@@ -58,25 +58,36 @@ def caption_accuracy(backend, n_scenes: int) -> dict:
     return evaluate(backend, pool)
 
 
-def variants_of_default(base: RelevancyConfig) -> dict[str, RelevancyConfig]:
-    return {
-        "no smoothing": replace(base, smooth_sigma=0.0),
-        "smoothing sigma=3": replace(base, smooth_sigma=3.0),
-        "smoothing sigma=8": replace(base, smooth_sigma=8.0),
-        "top-down p=24": replace(base, patch_size=24),
-        "top-down p=40": replace(base, patch_size=40),
-        "w=0.6": replace(base, text_visual_ratio=0.6),
-        "w=1 (textual only)": replace(base, text_visual_ratio=1.0),
-        "tau=0.975": replace(base, retrieval_threshold=0.975),
-        "tau=0.99": replace(base, retrieval_threshold=0.99),
-        "views p=24 s=16": replace(base, view_patch_size=24, view_stride=16),
-        "views p=24 s=24": replace(base, view_patch_size=24, view_stride=24),
-        "views p=32 s=32": replace(base, view_patch_size=32, view_stride=32),
-        "unpatchify mean": replace(base, unpatchify="mean"),
-        "view merge highest": replace(base, view_merge="highest"),
-        "top-down s=32": replace(base, stride=32),
-        "front view only": replace(base, view_names=("front",)),
-    }
+VARIANTS = {
+    # name -> the settings it changes; "--compare A+B" applies both
+    "no smoothing": dict(smooth_sigma=0.0),
+    "smoothing sigma=3": dict(smooth_sigma=3.0),
+    "smoothing sigma=8": dict(smooth_sigma=8.0),
+    "top-down p=24": dict(patch_size=24),
+    "top-down p=40": dict(patch_size=40),
+    "w=0.6": dict(text_visual_ratio=0.6),
+    "w=1 (textual only)": dict(text_visual_ratio=1.0),
+    "tau=0.975": dict(retrieval_threshold=0.975),
+    "tau=0.99": dict(retrieval_threshold=0.99),
+    "views p=24 s=16": dict(view_patch_size=24, view_stride=16),
+    "views p=24 s=24": dict(view_patch_size=24, view_stride=24),
+    "views p=32 s=32": dict(view_patch_size=32, view_stride=32),
+    "unpatchify mean": dict(unpatchify="mean"),
+    "view merge highest": dict(view_merge="highest"),
+    "top-down s=32": dict(stride=32),
+    "top-down s=12": dict(stride=12),
+    "front view only": dict(view_names=("front",)),
+}
+
+
+def variant(base: RelevancyConfig, name: str) -> RelevancyConfig:
+    """``base`` with the settings of every ``VARIANTS`` entry in ``name`` ("A+B": both)."""
+    changes = {}
+    for part in name.split("+"):
+        if part not in VARIANTS:
+            raise SystemExit(f"unknown --compare variant {part!r}; known: {', '.join(VARIANTS)}")
+        changes.update(VARIANTS[part])
+    return replace(base, **changes)
 
 
 def render_scenes(env, tasks: list[str], n: int, split: str) -> dict[str, list]:
@@ -187,12 +198,10 @@ def main() -> None:
 
     base = RelevancyConfig()
     print_rates(f"default {base}; {load_avg()}", evaluate_config(backend, base, scenes, databases))
-    variants = variants_of_default(base)
-    names = list(variants) if args.compare == "all" else [n for n in args.compare.split(",") if n]
-    for name in names:
-        if name not in variants:
-            raise SystemExit(f"unknown --compare variant {name!r}; known: {', '.join(variants)}")
-        print_rates(f"{name}; {load_avg()}", evaluate_config(backend, variants[name], scenes, databases))
+    names = list(VARIANTS) if args.compare == "all" else [n for n in args.compare.split(",") if n]
+    configs = {name: variant(base, name) for name in names}  # unknown names fail before the slow work
+    for name, cfg in configs.items():
+        print_rates(f"{name}; {load_avg()}", evaluate_config(backend, cfg, scenes, databases))
     if not args.no_vit:
         time_vit(scenes)
 

@@ -175,7 +175,8 @@ def test_patch_embeddings_are_cached_per_observation(obs):
     ex.maps(obs, "green block", "red bowl")
     assert calls > 0 and backend.image_calls == calls
     feats = ex.patch_features(obs)
-    assert feats.shape == (4, 19, 9)  # (D, m, n) at p = 32, s = 16 on the 320 x 160 grid
+    # (D, m, n) at p = 24, s = 16 on the 320 x 160 grid: ceil((320 - 24) / 16) + 1 = 20 by ceil(136 / 16) + 1 = 10
+    assert feats.shape == (4, 20, 10)
     ex.maps(make_obs(), "red block", "blue bowl")  # another observation is encoded again
     assert backend.image_calls > calls
 

@@ -35,14 +35,17 @@ from .visual import CropDatabase, Retrieval, fuse_relevancy, query_crop, retriev
 class RelevancyConfig(ConfigBase):
     """Relevancy settings; the switches name the paper's Table III ablation rows.
 
-    patch_size, stride: p and s of Eq. 1 (3.125 mm top-down px: p = 32 is one block + margin,
-        10 cm). Measured with tiny-sim (bench_relevancy.py): s = 16 is needed (s = p = 24 or 32
-        halves the pick hit rate), and p = 32 beats p = 24 on the views.
+    patch_size, stride: p and s of Eq. 1 (3.125 mm top-down px: p = 24 is 7.5 cm, a block and
+        its margin). Chosen on val scenes (``benchmarks/bench_relevancy.py --split val --scenes 30``,
+        put-block-in-bowl seen and unseen, stack-block-pyramid-seq; README "Protocol"): p = 24 with
+        view merge "highest" put the multi-view fused argmax on target for 97 / 93 / 97 % of picks
+        (p = 32 with "mean", the earlier default, 83 / 80 / 83 %); s = 16 is needed (s = p halves it).
     view_patch_size, view_stride: p and s on the camera views; None: the top-down values.
     unpatchify: P^-1, "bilinear" (default, sharper peak for picking) or "mean" (reference fold).
     multi_view: textual map from all camera views (paper) or top-down only ("w.o Multi-view Relevancy").
     view_names: camera views used by the multi-view map, e.g. ("front",); None: all of them.
-    view_merge: "mean" or "highest" (see ``multiview``). fill_holes: iterations of
+    view_merge: "highest" (default; the paper's projection of the merged cloud) or "mean" (see
+        ``multiview``). fill_holes: iterations of
         ``multiview.fill_holes`` on the fused map (cells no view sees); 0 leaves them at 0.
     smooth_sigma: Gaussian blur (cells) of the raw multi-view textual map before normalisation
         (``textual.smooth_map``); 0 turns it off. Single-view and visual maps are not blurred.
@@ -53,14 +56,14 @@ class RelevancyConfig(ConfigBase):
     Frozen (cached embeddings depend on it): vary it with ``dataclasses.replace``.
     """
 
-    patch_size: int = 32
+    patch_size: int = 24
     stride: int = 16
     view_patch_size: int | None = None
     view_stride: int | None = None
     unpatchify: str = "bilinear"
     multi_view: bool = True
     view_names: tuple[str, ...] | None = None
-    view_merge: str = "mean"
+    view_merge: str = "highest"
     fill_holes: int = 3
     smooth_sigma: float = 5.0
     use_visual: bool = True
