@@ -123,6 +123,8 @@ def test_val_selection_keeps_the_best_of_a_known_sequence(examples, tmp_path):
     config = TrainConfig(steps=8, batch_size=2, lr=1e-3, val_every=0, checkpoint_every=0, select_every=2)
     trainer = Trainer(small_policy(), examples, config, checkpoint=tmp_path / "sel.ckpt", scorer=scorer)
     trainer.train(progress=False)
+    curve = trainer.selection["curve"]
+    assert all(point.pop("wall_s") >= 0 for point in curve)  # each check's cost is recorded
     assert trainer.selection == {"curve": [{"step": s, "score": v} for s, v in zip((2, 4, 6, 8), (10, 30, 20, 30))],
                                  "best_step": 4, "best_score": 30.0}
     final = trainer.policy.state_dict()

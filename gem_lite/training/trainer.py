@@ -19,6 +19,7 @@ Checkpoint (``torch.save`` of plain tensors and dicts; loads with ``weights_only
 """
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
@@ -165,9 +166,11 @@ class Trainer:
         return self.history
 
     def select(self) -> float:
-        """Score the policy now (``scorer``), record it on the curve and keep it if strictly best."""
+        """Score the policy now (``scorer``), record it on the curve (with the seconds the check
+        took: the cost of selection) and keep it if strictly best."""
+        t0 = time.perf_counter()
         score = float(self.scorer(self.policy))
-        self.selection["curve"].append({"step": self.step, "score": score})
+        self.selection["curve"].append({"step": self.step, "score": score, "wall_s": time.perf_counter() - t0})
         best = self.selection["best_score"]
         if best is None or score > best:
             self.selection.update(best_step=self.step, best_score=score)
