@@ -37,9 +37,10 @@ from .data import Example, make_batch
 @dataclass(frozen=True)
 class TrainConfig(ConfigBase):
     """steps: optimiser steps. batch_size: examples per step (> 1: no batch-size-1 assumption).
-    lr: Adam learning rate (the benchmark's 1e-4 is for 200k steps; few-shot CPU runs need more:
-    GEM on 10 demos scored 83 seen at 1e-3 / 400 steps and 92 at 2e-3 / 800 steps with cosine decay;
-    those scores were on test seeds, with the previous place module and oracle: to be re-chosen on val).
+    lr: Adam learning rate (the benchmark's 1e-4 is for 200k steps; few-shot CPU runs need more).
+    4e-3 was chosen on val seeds (``benchmarks/choose_recipe.py``: GEM, put-block-in-bowl, 10 demos,
+    800 steps with cosine decay and val selection; 20 val episodes per colour variant): 100 / 100
+    seen / unseen, against 95 / 90 at 2e-3 (the earlier default, chosen on test seeds) and 91 / 95 at 1e-3.
     val_every / checkpoint_every: steps between validations and checkpoints (0 = never).
     augment: random SE(2) per example. max_shift: cells. seed: batch order and augmentation.
     grad_clip: max global gradient norm (0 = off); the correlation logits are unnormalised, and
@@ -56,7 +57,7 @@ class TrainConfig(ConfigBase):
 
     steps: int = 800
     batch_size: int = 8
-    lr: float = 2e-3
+    lr: float = 4e-3
     val_every: int = 200
     checkpoint_every: int = 200
     augment: bool = True
