@@ -30,7 +30,9 @@ from gem_lite.training.policies import POLICIES
 
 def table(pairs: list[tuple[Cell, dict]]) -> str:
     """Markdown: one row per cell. Times: wall minutes (CPU minutes of the cell's process in brackets:
-    the figure that does not grow when other jobs share the machine) and the load average at the start."""
+    the figure that does not grow when other jobs share the machine) and the load average at the
+    start and end. "shared checkpoint": the model was trained by a val cell of the same training
+    settings (``Cell.train_name``; its own record has the training time)."""
     lines = ["put-block-in-bowl, score = 100 x mean reward over the test episodes of each variant; "
              "paper = Table I (10 demos)", "", UNSEEN_MEANING, "",
              "| model | demos | episodes | seen | unseen | paper seen | paper unseen | kept step | "
@@ -39,10 +41,11 @@ def table(pairs: list[tuple[Cell, dict]]) -> str:
         seen, unseen = cell.eval_tasks
         paper = [TABLE_I[(v, cell.model)][0] if cell.demos == 10 else "-" for v in (seen, unseen)]
         m, tr, ev = r["machine"], r["train"], r["eval"]
+        trained = "shared checkpoint" if tr["resumed"] else f"{tr['wall_s'] / 60:.1f} ({tr['cpu_s'] / 60:.1f})"
         lines.append(
             f"| {MODEL_NAMES[cell.model]} | {cell.demos} | {cell.episodes} | {r['scores'][seen]:.1f} | "
             f"{r['scores'][unseen]:.1f} | {paper[0]} | {paper[1]} | {tr['selection']['best_step']} | "
-            f"{tr['wall_s'] / 60:.1f} ({tr['cpu_s'] / 60:.1f}) | {ev['wall_s'] / 60:.1f} ({ev['cpu_s'] / 60:.1f}) | "
+            f"{trained} | {ev['wall_s'] / 60:.1f} ({ev['cpu_s'] / 60:.1f}) | "
             f"{m['torch_threads']} / {m['eval_workers']} | {m['load_average_start']} - {m['load_average_end']} |")
     return "\n".join(lines)
 
