@@ -1,19 +1,23 @@
 """The playground's callbacks, driven directly (no frontend): phrases move the relevancy maps to
 the named object, the pick follows a rotated object, an action changes the scene and reports its
-reward, and bad input becomes an error message in the app state instead of a traceback.
+reward, and bad input becomes an error message in the app state instead of a traceback. The
+equivariance demo's ``check_turn`` is tested on made-up turns (no training) and on a recorded one.
 
 One few-shot GEM is trained for the module (2 demos, 40 steps); the module costs about 1.5 CPU-minutes.
 Scene: put-block-in-bowl-seen-colors test seed 10001, "put the blue blocks in a brown bowl",
 with red, green, orange, yellow and pink distractor blocks and a purple distractor bowl.
 """
+import dataclasses
+
 import numpy as np
 import pybullet as p
 import pytest
 
+from gem_lite.errors import InputError
 from gem_lite.models import decode_action
 from gem_lite.perception.geometry import quat_to_yaw
 from gem_lite.sim.colors import COLORS
-from gem_lite.viz.playground import Playground, PlaygroundApp, train_small_agent
+from gem_lite.viz.playground import Playground, PlaygroundApp, Turn, check_turn, train_small_agent
 
 TASK, SEED = "put-block-in-bowl-seen-colors", 10001
 
@@ -180,3 +184,60 @@ def test_a_phrase_that_names_nothing_in_the_scene_gets_one_notice(pg):
     assert pg.set_phrases("blue block", "brown bowl") and not any(n.startswith("nothing") for n in pg.notes)
     assert pg.set_phrases("white block", "brown bowl")
     assert not pg.rotate_object(30) and "no movable object in this scene is a 'white block'" in pg.error
+
+
+# ---- the equivariance demo's check (notebook 07): rotated, on the object, angle followed mod symmetry ----
+MUG, BLOCK = 2 * np.pi, np.pi / 2  # shape symmetries (Goal.pick_symmetries): none, four-fold
+
+
+def _turn(degrees, object_yaw_deg, pick_yaw_deg, on_object=True, symmetry=MUG, body=7):
+    return Turn(float(degrees), body, np.deg2rad(object_yaw_deg), (10, 10), (12, 11), np.deg2rad(pick_yaw_deg),
+                on_object, symmetry, 16, np.zeros((4, 4, 3), np.uint8))
+
+
+def test_check_turn_passes_a_pick_that_turns_with_the_object():
+    before = _turn(0, 30, 22.5)
+    c = check_turn(before, _turn(90, 120, 112.5))
+    assert c.rotated and c.on_object and c.followed and c.angle_error == pytest.approx(0, abs=1e-9)
+    # the yaw wraps: 30 + 270 = 300 = -60 deg in pybullet, pick 22.5 + 270 = 292.5 deg
+    assert check_turn(before, _turn(270, -60, 292.5)).followed
+    assert check_turn(before, _turn(90, 120, 135)).followed  # one bin (22.5 deg) off: binning of two picks
+
+
+def test_check_turn_fails_a_pick_that_does_not_follow_a_mug():
+    """Mutation controls: each way of not following must fail the check."""
+    before = _turn(0, 30, 22.5)
+    stays = check_turn(before, _turn(90, 120, 22.5))  # the pick angle ignores the turn
+    assert stays.rotated and not stays.followed and np.rad2deg(stays.angle_error) == pytest.approx(-90)
+    assert not check_turn(before, _turn(90, 120, 157.5)).followed  # two bins off
+    assert not check_turn(before, _turn(180, 210, 22.5)).followed  # a mug turned 180 deg is another mug
+    assert not check_turn(before, _turn(90, 120, 112.5, on_object=False)).followed
+    unturned = check_turn(before, _turn(90, 30, 112.5))  # commanded 90 deg, pybullet says it did not turn
+    assert not unturned.rotated and not unturned.followed
+    with pytest.raises(InputError, match="different objects"):
+        check_turn(before, _turn(90, 120, 112.5, body=8))
+
+
+def test_check_turn_counts_the_angle_modulo_the_objects_symmetry():
+    """The pick that failed on the mug follows a square block: turned 90 deg, it is the same block."""
+    before = _turn(0, 30, 22.5, symmetry=BLOCK)
+    assert check_turn(before, _turn(90, 120, 22.5, symmetry=BLOCK)).followed
+    assert check_turn(before, _turn(90, 120, 202.5, symmetry=BLOCK)).followed
+    assert not check_turn(before, _turn(90, 120, 67.5, symmetry=BLOCK)).followed  # 45 deg off, mod 90
+
+
+def test_record_turn_reads_the_turned_object_back_from_pybullet(pg):
+    before, after = pg.record_turn(0), pg.record_turn(90)
+    assert before.body == after.body == pg.turned == pg.info["pick_bodies"][0]
+    assert after.object_yaw == pytest.approx(_yaw(pg, pg.turned)) and after.symmetry == pytest.approx(BLOCK)
+    u, v, _ = decode_action(pg.decision.pick_map)
+    assert after.pick_uv == (u, v) and after.on_object == bool(pg.pick_object_cells()[u, v])
+    check = check_turn(before, after)
+    assert check.rotated and check.on_object == after.on_object
+    # control: a record whose object did not turn in the simulator is caught
+    assert not check_turn(before, dataclasses.replace(after, object_yaw=before.object_yaw)).rotated
+    red = bodies_of_color(pg, "red")
+    assert pg.pick_symmetry(next(iter(red))) == pytest.approx(MUG)  # a distractor: no symmetry assumed
+    assert pg.set_phrases("white block", "brown bowl"), pg.error
+    with pytest.raises(InputError, match="no movable object"):
+        pg.record_turn(30)

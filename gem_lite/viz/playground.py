@@ -11,6 +11,9 @@ widgets. Tests drive the callbacks directly (no frontend needed).
     pg.run_action()                             # execute the argmax action in pybullet
     pg.relevancy_png, pg.actions_png, pg.scene_html, pg.error, pg.status, pg.outcome
 
+    turns = [pg.record_turn(d) for d in (0, 90, 180)]   # the equivariance demo (notebook 07)
+    check_turn(turns[0], turns[1])                      # rotated? pick on it? angle followed mod symmetry?
+
 What the phrases name is read from the scene's labels (``Environment.register``): the object the
 pick phrase names is the one "turn object" turns, a phrase that names nothing in the scene gets a
 notice, and after an action ``outcome`` says whether an object the pick phrase names ended on a
@@ -18,6 +21,13 @@ body the place phrase names, apart from the scene's own task reward.
 
 Bad input (an empty phrase, an unknown task, an over episode) never raises out of a callback: the
 message lands in ``pg.error`` and the previous maps stay on screen.
+
+The equivariance demo: ``record_turn`` turns the object and stores what the simulator and GEM then
+say (a ``Turn``); ``check_turn`` compares two of them: the object's yaw in pybullet changed by the
+commanded angle, the pick argmax is on the object, and the pick yaw changed by the object's yaw
+change modulo the object's shape symmetry (``Goal.pick_symmetries``: a mug has none, 360 deg; a
+block 90 deg), within one rotation bin. The oracle picks with the tool yaw aligned to the object
+modulo that symmetry (``sim.oracle.grasp_yaw``), so that is what a trained pick map learned.
 """
 from __future__ import annotations
 
@@ -30,10 +40,12 @@ import numpy as np
 import pybullet as p
 
 from ..errors import GemLiteError, InputError, StateError
+from ..models import decode_action
 from ..perception.geometry import quat_to_yaw, yaw_to_quat
 from ..relevancy.language import parse_instruction
 from ..relevancy.sentences import names
 from ..sim.env import Environment
+from ..sim.oracle import grasp_yaw
 from ..sim.rollout import seed_everything
 from ..sim.tasks import make_task
 from ..training.agent import Agent, load_agent
@@ -61,6 +73,63 @@ class TypedOutcome:
             return f"typed: no '{self.pick}' moved"
         where = f"on the '{self.place}'" if self.placed else f"not on a '{self.place}'"
         return f"typed: {len(self.moved)} '{self.pick}' moved, {len(self.placed) or 'none'} ended {where}"
+
+
+@dataclass(frozen=True)
+class Turn:
+    """The turned object and GEM's pick after one ``Playground.record_turn``.
+
+    degrees: the commanded turn from the reset pose. body: the turned object. object_yaw: its yaw
+    about world z, rad, read back from pybullet. object_uv: the top-down cell (row u, column v)
+    under its origin. pick_uv, pick_yaw: the pick argmax cell and its bin's tool yaw (rad).
+    on_object: the argmax cell shows the object (top-down segmentation). symmetry: the object's
+    shape symmetry, rad (``Playground.pick_symmetry``). n_bins: rotation bins of the pick map.
+    colormap: (H, W, 3) uint8 top-down image after the turn (rows along world y).
+    """
+
+    degrees: float
+    body: int
+    object_yaw: float
+    object_uv: tuple[int, int]
+    pick_uv: tuple[int, int]
+    pick_yaw: float
+    on_object: bool
+    symmetry: float
+    n_bins: int
+    colormap: np.ndarray
+
+
+@dataclass(frozen=True)
+class TurnCheck:
+    """``check_turn`` of a turn against the turn before it. rotated: the object's yaw in pybullet
+    changed by the commanded angle. angle_error: rad, the pick yaw's change minus the object yaw's,
+    reduced modulo the object's symmetry into [-s/2, s/2) (0 for a round object). followed: rotated,
+    the pick on the object and |angle_error| at most one rotation bin."""
+
+    rotated: bool
+    on_object: bool
+    angle_error: float
+    followed: bool
+
+
+YAW_TOLERANCE = 1e-3
+"""rad: how close pybullet's yaw must come to the commanded one (it stores float quaternions)."""
+
+
+def check_turn(before: Turn, after: Turn) -> TurnCheck:
+    """Did the object turn, and did GEM's pick follow it? (see ``TurnCheck``; module docstring).
+
+    The pick yaws are bin yaws, each within half a bin of what it stands for, so a pick that follows
+    exactly may still differ by up to one bin: that is the tolerance.
+    """
+    if before.body != after.body:
+        raise InputError(f"the two turns turned different objects ({before.body} and {after.body}): "
+                         f"compare turns of one object")
+    turned = after.object_yaw - before.object_yaw
+    rotated = abs(grasp_yaw(turned - np.deg2rad(after.degrees - before.degrees), 2 * np.pi)) < YAW_TOLERANCE
+    error = grasp_yaw(after.pick_yaw - before.pick_yaw - turned, after.symmetry)
+    followed = rotated and after.on_object and abs(error) <= 2 * np.pi / after.n_bins + 1e-9
+    return TurnCheck(rotated, after.on_object, float(error), followed)
 
 
 @dataclass
@@ -198,6 +267,26 @@ class Playground:
             line += f", failed: {s.failure}" if s.failure else ""
             line += ", episode done" if s.done else ""
         return line
+
+    def record_turn(self, degrees: float) -> Turn:
+        """``rotate_object(degrees)`` (raising its error instead of storing it), then what pybullet
+        and GEM's pick say about the turned object (a ``Turn``, for ``check_turn``)."""
+        if not self.rotate_object(degrees):
+            raise InputError(self.error)
+        body, top = self.turned, self.obs.top_down
+        u, v, i = decode_action(self.decision.pick_map)
+        x, y = self._position(body)[:2]
+        return Turn(float(degrees), body, self._yaw(body), tuple(int(c) for c in top.grid.xy_to_pix(x, y)),
+                    (u, v), float(self.decision.action.pick.yaw), bool(top.segmentation[u, v] == body),
+                    self.pick_symmetry(body), int(self.decision.pick_map.shape[0]), top.colormap.copy())
+
+    def pick_symmetry(self, body: int) -> float:
+        """The shape symmetry (rad) of ``body`` from the scene's goals (``Goal.pick_symmetries``);
+        2 pi (none assumed, the strictest check) for a body that no goal names."""
+        for goal in self.env.task.goals:
+            if body in goal.objects:
+                return goal.pick_symmetry(goal.objects.index(body))
+        return 2 * np.pi
 
     def pick_object_cells(self) -> np.ndarray:
         """(H, W) bool: cells of the top-down map showing the object the pick phrase selects."""
@@ -392,4 +481,5 @@ class PlaygroundApp:
         self.status.value = text
 
 
-__all__ = ["Playground", "PlaygroundApp", "StepResult", "TypedOutcome", "iframe", "train_small_agent"]
+__all__ = ["Playground", "PlaygroundApp", "StepResult", "Turn", "TurnCheck", "TypedOutcome", "check_turn", "iframe",
+           "train_small_agent"]

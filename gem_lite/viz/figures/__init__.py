@@ -16,4 +16,4 @@ from .models import (draw_action_map, draw_pose, plot_action_map, plot_argmax_tr
                      plot_kernel_stack, plot_report_bars)
 from .training import (action_maps_figure, augmentation_figure, draw_labels, draw_sample,
                        language_kernels_figure, learning_curve_figure, loss_figure, relevancy_figure,
-                       sample_efficiency_figure, scores_figure, show_map, to_png)
+                       sample_efficiency_figure, scores_figure, show_map, to_png, turns_figure)

@@ -9,6 +9,7 @@ top-down grid as stored: rows along world y, columns along world x, (row, column
     learning_curve_figure(history)                                      train + val loss
     action_maps_figure(colormap, decisions)                             pick / place maps per model
     relevancy_figure(colormap, relevancy)                               textual, visual, fused
+    turns_figure(turns, checks)                                         the pick following a turned object
     scores_figure(scores), sample_efficiency_figure(results)            notebook 06
 """
 from __future__ import annotations
@@ -17,6 +18,7 @@ import io
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from ...training.augment import TopDownSample
 from ...training.trainer import learning_curve
@@ -177,6 +179,52 @@ def relevancy_figure(colormap, relevancy, suptitle: str = "") -> Figure:
     return fig
 
 
+OBJECT_COLOR = "white"
+TURN_WINDOW = 32
+"""cells (3.125 mm each): half the side of the square each ``turns_figure`` panel shows around the object."""
+
+
+def turns_figure(turns: list, checks: list, title: str = "") -> Figure:
+    """The equivariance demo of notebook 07: the whole scene (the turned object boxed), then one
+    close-up per turn of the top-down map around the object, with the object's yaw (white, dashed:
+    its +x axis, a mug's handle) and GEM's pick position and angle (cyan).
+
+    turns: ``playground.Turn`` records, the first the reference; checks: the ``playground.TurnCheck``
+    of every later turn against the first (titled 'followed' or what failed).
+    """
+    fig = Figure(figsize=(2.3 * (len(turns) + 1), 3.0))
+    axes = fig.subplots(1, len(turns) + 1)
+    first, w = turns[0], TURN_WINDOW
+    show_map(axes[0], first.colormap, "the scene")
+    u0, v0 = first.object_uv
+    axes[0].add_patch(Rectangle((v0 - w, u0 - w), 2 * w, 2 * w, fill=False, ec=PICK_COLOR, lw=1.5))
+    for k, (ax, turn) in enumerate(zip(axes[1:], turns)):
+        outcome = "reference" if k == 0 else _turn_outcome(checks[k - 1])
+        show_map(ax, turn.colormap, f"turned {turn.degrees:.0f} deg: {outcome}\n"
+                                    f"pick yaw {np.rad2deg(turn.pick_yaw) % 360:.0f} deg")
+        u, v = turn.object_uv
+        ax.set_xlim(v - w, v + w), ax.set_ylim(u - w, u + w)
+        ax.annotate("", xy=(v + 0.6 * w * np.cos(turn.object_yaw), u + 0.6 * w * np.sin(turn.object_yaw)),
+                    xytext=(v, u), arrowprops=dict(arrowstyle="->", color=OBJECT_COLOR, lw=1.5, ls="--"))
+        draw_pose(ax, turn.pick_uv, turn.pick_yaw, PICK_COLOR, "GEM pick" if k == 0 else None, arrow=0.5 * w)
+    axes[1].legend(loc="lower left", fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _turn_outcome(check) -> str:
+    """A ``TurnCheck`` in words: 'followed', or the first thing that failed."""
+    if check.followed:
+        return "followed"
+    if not check.rotated:
+        return "not rotated"
+    if not check.on_object:
+        return "pick off the object"
+    return f"angle off by {np.rad2deg(check.angle_error):.0f} deg"
+
+
 def scores_figure(scores: dict[str, dict[str, float]], title: str = "") -> Figure:
     """Grouped bars: {model: {variant: score}}."""
     fig = Figure(figsize=(6, 3.2))
@@ -225,7 +273,7 @@ def sample_efficiency_figure(results: dict, names: dict[str, str] | None = None,
 
 __all__ = ["action_maps_figure", "augmentation_figure", "draw_labels", "draw_sample",
            "learning_curve_figure", "relevancy_figure", "sample_efficiency_figure", "scores_figure",
-           "show_map", "to_png"]
+           "show_map", "to_png", "turns_figure"]
 
 
 def loss_figure(probs, cell, counted, title: str = "") -> Figure:
