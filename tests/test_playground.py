@@ -8,6 +8,7 @@ Scene: put-block-in-bowl-seen-colors test seed 10001, "put the blue blocks in a 
 with red, green, orange, yellow and pink distractor blocks and a purple distractor bowl.
 """
 import dataclasses
+import json
 
 import numpy as np
 import pybullet as p
@@ -241,3 +242,53 @@ def test_record_turn_reads_the_turned_object_back_from_pybullet(pg):
     assert pg.set_phrases("white block", "brown bowl"), pg.error
     with pytest.raises(InputError, match="no movable object"):
         pg.record_turn(30)
+
+
+# ---- what an edit sends to the browser ---------------------------------------------------------------
+def record_sent(app, monkeypatch) -> dict:
+    """{widget attribute of ``app``: bytes of state sent to the frontend}, filled as edits happen
+    (every ipywidgets state update goes through ``Widget._send``)."""
+    from ipywidgets import Widget
+
+    names, sent, send = {id(w): k for k, w in vars(app).items() if isinstance(w, Widget)}, {}, Widget._send
+
+    def counting(widget, msg, buffers=None):
+        name = names.get(id(widget), type(widget).__name__)
+        size = len(json.dumps(msg.get("state", {}))) + sum(len(b) for b in buffers or [])
+        sent[name] = sent.get(name, 0) + size
+        return send(widget, msg, buffers)
+
+    monkeypatch.setattr(Widget, "_send", counting)
+    return sent
+
+
+def test_a_phrase_edit_sends_the_maps_and_status_not_the_meshcat_page(pg, monkeypatch):
+    app = PlaygroundApp(pg, tasks=[TASK])
+    page = len(app.scene.value)
+    assert page > 500_000  # meshcat's viewer bundle is inside every page
+    sent = record_sent(app, monkeypatch)
+    for edit in (lambda: setattr(app.pick, "value", "red block"),
+                 lambda: setattr(app.instruction, "value", "put the green cube in the purple bowl")):
+        sent.clear()
+        edit()
+        assert {"relevancy", "actions", "status"} <= set(sent) and "scene" not in sent, sent
+        assert sum(sent.values()) < page / 2
+    sent.clear()  # control: a turn changes the scene, and then the counter does see the page go
+    app.angle.value = 30.0
+    assert sent.get("scene", 0) > page, sent
+
+
+def test_the_page_count_catches_a_playground_that_rebuilds_the_page_per_phrase(pg, monkeypatch):
+    """Mutation control: a playground whose page changes on every phrase edit (e.g. a title naming
+    the phrases) re-sends it, and the same count must report that."""
+    app = PlaygroundApp(pg, tasks=[TASK])
+    recompute = Playground._recompute
+
+    def rebuilding(self, scene=False):
+        recompute(self, scene=True)
+        self.scene_html += f"<!-- {self.pick_phrase} -->"
+
+    monkeypatch.setattr(Playground, "_recompute", rebuilding)
+    sent = record_sent(app, monkeypatch)
+    app.pick.value = "red block"
+    assert sent.get("scene", 0) > len(pg.scene_html), sent

@@ -401,7 +401,12 @@ def train_small_agent(out: str | Path, n_demos: int = 2, steps: int = 40, batch_
 
 
 class PlaygroundApp:
-    """The ipywidgets shell around a ``Playground``: every handler calls one callback, then ``refresh``."""
+    """The ipywidgets shell around a ``Playground``: every handler calls one callback, then ``refresh``.
+
+    ``refresh`` assigns every widget, but a widget sends its state to the browser only when the
+    value changed (traitlets compares), and the meshcat page is rebuilt only for a new scene: a
+    phrase edit sends the two map images, the status line and the edited phrases, not the page.
+    """
 
     def __init__(self, playground: Playground, tasks: list[str] | None = None):
         import ipywidgets as w
@@ -439,6 +444,7 @@ class PlaygroundApp:
             self.instruction, w.HBox([self.pick, self.place]), w.HBox([self.angle, self.run]), self.status,
             w.HBox([self.relevancy, self.actions]), self.scene])
         self._syncing = False
+        self._page: str | None = None  # the scene page in the iframe, for ``refresh``
         self.refresh()
 
     # handlers: one callback each
@@ -472,7 +478,8 @@ class PlaygroundApp:
         finally:
             self._syncing = False
         self.relevancy.value, self.actions.value = pg.relevancy_png, pg.actions_png
-        self.scene.value = iframe(pg.scene_html)
+        if pg.scene_html != self._page:  # the page (~1 MB: meshcat's viewer is inside) only when it changed
+            self.scene.value, self._page = iframe(pg.scene_html), pg.scene_html
         text = html_lib.escape(pg.status)
         if pg.error:
             text += f'<br><b style="color: #c62828">{html_lib.escape(pg.error)}</b>'
