@@ -101,7 +101,7 @@ class Turn:
 
 @dataclass(frozen=True)
 class TurnCheck:
-    """``check_turn`` of a turn against the turn before it. rotated: the object's yaw in pybullet
+    """``check_turn`` of a turn against a reference turn of the same object. rotated: the object's yaw in pybullet
     changed by the commanded angle. angle_error: rad, the pick yaw's change minus the object yaw's,
     reduced modulo the object's symmetry into [-s/2, s/2) (0 for a round object). followed: rotated,
     the pick on the object and |angle_error| at most one rotation bin."""
@@ -274,7 +274,7 @@ class Playground:
         if not self.rotate_object(degrees):
             raise InputError(self.error)
         body, top = self.turned, self.obs.top_down
-        u, v, i = decode_action(self.decision.pick_map)
+        u, v, _ = decode_action(self.decision.pick_map)
         x, y = self._position(body)[:2]
         return Turn(float(degrees), body, self._yaw(body), tuple(int(c) for c in top.grid.xy_to_pix(x, y)),
                     (u, v), float(self.decision.action.pick.yaw), bool(top.segmentation[u, v] == body),
@@ -388,7 +388,10 @@ def train_small_agent(out: str | Path, n_demos: int = 2, steps: int = 40, batch_
     """A few-shot GEM for the playground when no checkpoint is given: collect ``n_demos`` oracle
     demos into ``out/data``, train into ``out/gem.ckpt`` (resumes / reuses it), load the agent.
     Measured: 2 demos, 40 steps at batch 2 put pick and place on the named objects on 4 of 4
-    test seeds."""
+    test seeds. The mug task (pick-object-part-in-box, notebook 07's turn demo) needs more for the
+    pick angle: with 4 demos, 120 steps the pick followed 30 of 30 turns of the mug (90, 180, 270
+    deg, ``check_turn``) on val seeds 1-19; with 4 demos, 80 steps 10 of 18 (val 1-11), with 2 / 40
+    1 of 12 (val 1-7)."""
     from ..sim.rollout import collect
     from ..training.run import TrainSpec, train
     from ..training.trainer import TrainConfig
