@@ -2,8 +2,9 @@
 
     python benchmarks/bench_relevancy.py [--scenes 30] [--demos 20] [--split val] [--tasks T ...]
                                          [--compare "no smoothing,views p=24 s=16"] [--no-vit]
+                                         [--backend tiny-sim-v2 --checkpoint PATH]
 
-Prints, with the bundled tiny-sim checkpoint:
+Prints, with the bundled tiny-sim checkpoint (or --backend / --checkpoint):
 1. held-out caption accuracy (``clip.pretrain.train.evaluate``);
 2. for every task (--tasks; default one variant of each registered task, plus put-block-in-bowl
    with unseen colours), on the first N seeds of --split (val by default: settings are chosen on
@@ -32,7 +33,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
+from gem_lite.clip.backends import BACKENDS, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
 from gem_lite.relevancy.metrics import argmax_on_target
@@ -153,13 +154,19 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="+", default=DEFAULT_TASKS, help="task variants (default: one of each task)")
     ap.add_argument("--compare", default="", help="comma-separated variants of the default config, or 'all'")
     ap.add_argument("--no-vit", action="store_true", help="skip the random-init ViT-B-32 timing (~1-2 min)")
+    ap.add_argument("--backend", default="tiny-sim", choices=[k for k, b in BACKENDS.items() if b.tag is None],
+                    help="the kit's own CLIP (default tiny-sim)")
+    ap.add_argument("--checkpoint", default=None, help="its weights file (default: the backend's own)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     warnings.simplefilter("ignore", UserWarning)
-    if not TINY_SIM_CHECKPOINT.exists():
-        raise SystemExit(f"no tiny-sim checkpoint at {TINY_SIM_CHECKPOINT}; run `gem-lite clip-pretrain` first")
-    backend = load_backend("tiny-sim")
-    print(f"bench_relevancy: {args.scenes} {args.split} scenes per task, {args.demos} demos each; {load_avg()}")
+    weights = args.checkpoint or BACKENDS[args.backend].checkpoint
+    if not os.path.isfile(weights):
+        raise SystemExit(f"no {args.backend} checkpoint at {weights}; run `gem-lite clip-pretrain --model "
+                         f"{args.backend} --out {weights}` first")
+    backend = load_backend(args.backend, checkpoint=args.checkpoint)
+    print(f"bench_relevancy: {args.backend} ({weights}), {args.scenes} {args.split} scenes per task, {args.demos} "
+          f"demos each; {load_avg()}")
     print("tiny-sim was pretrained on the kit's renders with all 11 colours: 'unseen' colours are unseen "
           "only in the demonstrations (crop database), as in the paper")
 

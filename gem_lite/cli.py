@@ -198,20 +198,20 @@ def cmd_relevancy(args) -> None:
 def cmd_clip_pretrain(args) -> None:
     from dataclasses import replace
 
-    from .clip.pretrain.train import PretrainConfig, pretrain
-    from .config import ASSETS_DIR
+    from .clip.backends import BACKENDS
+    from .clip.pretrain.train import PRESETS, pretrain
 
     overrides = {k: getattr(args, k) for k in ("seed", "steps", "n_scenes", "threads", "max_minutes")
                  if getattr(args, k) is not None}
-    meta = pretrain(replace(PretrainConfig(), **overrides), out=args.out, device=args.device)
+    meta = pretrain(replace(PRESETS[args.model], **overrides), out=args.out, device=args.device)
     m = meta["metrics"]["mixed"]
-    print(f"tiny-sim: {meta['steps_done']} steps in {meta['train_seconds'] / 60:.1f} min; held-out caption "
-          f"accuracy {m['all']:.1%} (seen colours {m['seen_colours']:.1%}, unseen {m['unseen_colours']:.1%}); "
-          f"wrote {args.out or ASSETS_DIR / 'tiny_sim_clip.pt'}")
+    print(f"{args.model}: {meta['steps_done']} steps in {meta['train_seconds'] / 60:.1f} min; held-out caption "
+          f"accuracy {m['all']:.1%} (seen colours {m['seen_colours']:.1%}, unseen {m['unseen_colours']:.1%}, "
+          f"kind {m['kind_only']:.1%}); wrote {args.out or BACKENDS[args.model].checkpoint}")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .clip.pretrain.train import PretrainConfig
+    from .clip.pretrain.train import PRESETS, PretrainConfig
     from .sim.tasks import task_names
 
     parser = argparse.ArgumentParser(prog="gem-lite", description="GEM teaching kit: simulate, relevancy, train, evaluate.")
@@ -324,16 +324,21 @@ def build_parser() -> argparse.ArgumentParser:
     d = PretrainConfig()
     p = sub.add_parser("clip-pretrain", help="retrain the bundled tiny-sim CLIP from a seed (CPU, ~13 min)",
                        description="Retrain tiny-sim from scratch on the kit's own renders (CPU); writes "
-                                   "the fp16 checkpoint and its model card atomically.")
+                                   "the fp16 checkpoint and its model card atomically. Interrupted or "
+                                   "--minutes-capped runs resume when the same command is rerun.")
+    p.add_argument("--model", default="tiny-sim", choices=tuple(PRESETS),
+                   help="architecture and recipe (default tiny-sim, the bundled v1; tiny-sim-v2: 48 px, "
+                        "balanced kinds, lookalike negatives, two captions per crop, rotation / lighting)")
     p.add_argument("--seed", type=SEED, default=None, help=f"seed of scenes, init and batches (default {d.seed})")
-    p.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps})")
+    p.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps}; tiny-sim-v2 {PRESETS['tiny-sim-v2'].steps})")
     p.add_argument("--n-scenes", dest="n_scenes", type=int, default=None,
                    help=f"rendered training scenes (default {d.n_scenes})")
     p.add_argument("--threads", type=int, default=None, help=f"torch CPU threads (default {d.threads})")
     p.add_argument("--minutes", dest="max_minutes", type=float, default=None,
                    help="wall-clock cap on training; stops early (the card records it). Default: none")
-    p.add_argument("--out", default=None, help="checkpoint path (default assets/tiny_sim_clip.pt); the model "
-                                               "card is written beside it")
+    p.add_argument("--out", default=None, help="checkpoint path (default assets/tiny_sim_clip.pt, v2: "
+                                               "assets/tiny_sim_v2_clip.pt); the model card and, until the run "
+                                               "finishes, its resume file are written beside it")
     p.add_argument("--device", default="cpu", help="cpu (default, reproducible), cuda or auto")
     p.set_defaults(func=cmd_clip_pretrain)
     return parser

@@ -44,14 +44,14 @@ def test_registry_has_the_required_models():
     assert BACKENDS["ViT-B-32/openai"].tag == "openai"
     assert BACKENDS["ViT-B-16/laion2b_s34b_b88k"].model_name == "ViT-B-16"
     assert BACKENDS["RN50/openai"].model_name == "RN50-quickgelu"
-    assert "tiny-sim" in BACKENDS
+    assert "tiny-sim" in BACKENDS and BACKENDS["tiny-sim-v2"].model_name == "tiny-sim-v2"
     for spec in BACKENDS.values():  # every real tag is one open_clip knows
         if spec.tag is not None:
             assert spec.tag in open_clip.list_pretrained_tags_by_model(spec.model_name), spec.key
 
 
 def test_unknown_name_lists_the_valid_ones():
-    with pytest.raises(ValueError, match="valid names: tiny-sim, ViT-B-32/openai"):
+    with pytest.raises(ValueError, match="valid names: tiny-sim, tiny-sim-v2, ViT-B-32/openai"):
         load_backend("ViT-B-32")
 
 

@@ -4,13 +4,14 @@ import json
 
 import pytest
 
-from gem_lite.clip.pretrain.train import PretrainConfig
+from gem_lite.clip.pretrain.train import V2, PretrainConfig
 from gem_lite.relevancy.extractor import RelevancyConfig
 from gem_lite.sim.env import EnvConfig
 
 
 @pytest.mark.parametrize("config", [RelevancyConfig(view_names=("front",), multi_view=False),
-                                    EnvConfig(image_size=(480, 640)), PretrainConfig(steps=3, betas=(0.8, 0.9))])
+                                    EnvConfig(image_size=(480, 640)), PretrainConfig(steps=3, betas=(0.8, 0.9)),
+                                    V2])
 def test_saved_configs_round_trip_through_json(config):
     again = type(config).from_dict(json.loads(json.dumps(config.to_dict())))
     assert again == config

@@ -12,6 +12,7 @@ Entries
 key                         open_clip model / weights                   note
 ==========================  ==========================================  ===================================
 tiny-sim (default)          ``tiny-sim`` + ``assets/tiny_sim_clip.pt``  trained by the kit on its own renders
+tiny-sim-v2                 ``tiny-sim-v2`` + ``assets/tiny_sim_v2...`` 48 px v2 recipe; not bundled yet
 ViT-B-32/openai             ``ViT-B-32-quickgelu`` / ``openai``         the original CLIP; GEM-like crops
 ViT-B-16/laion2b_s34b_b88k  ``ViT-B-16`` / ``laion2b_s34b_b88k``        LERF's choice; finer patch grid
 RN50/openai                 ``RN50-quickgelu`` / ``openai``             CLIPort's frozen encoder (parity)
@@ -39,6 +40,7 @@ from . import tiny_clip
 OPENAI_MEAN = (0.48145466, 0.4578275, 0.40821073)
 OPENAI_STD = (0.26862954, 0.26130258, 0.27577711)
 TINY_SIM_CHECKPOINT = ASSETS_DIR / "tiny_sim_clip.pt"
+TINY_SIM_V2_CHECKPOINT = ASSETS_DIR / "tiny_sim_v2_clip.pt"
 
 
 class BackendUnavailableError(StateError):
@@ -49,7 +51,8 @@ class BackendUnavailableError(StateError):
 class BackendSpec:
     """One registry entry.
 
-    model_name: open_clip architecture name. tag: open_clip pretrained tag (None for tiny-sim).
+    model_name: open_clip architecture name. tag: open_clip pretrained tag (None for the kit's own
+    models). checkpoint: the kit's own models' default weights file.
     negatives: phrases the model knows that describe "nothing" (for relevancy normalisation).
     templates: prompt templates with one ``{}`` for the object phrase. note: one honest line.
     """
@@ -62,6 +65,7 @@ class BackendSpec:
     templates: tuple[str, ...] = ("a photo of a {}.", "a {}.", "the {}.")
     mean: tuple[float, float, float] = OPENAI_MEAN
     std: tuple[float, float, float] = OPENAI_STD
+    checkpoint: Path | None = None
 
 
 BACKENDS: dict[str, BackendSpec] = {
@@ -69,7 +73,12 @@ BACKENDS: dict[str, BackendSpec] = {
         "tiny-sim", tiny_clip.MODEL_NAME, None,
         "CLIP architecture trained from scratch by this kit on its own sim crops; knows only the "
         "11 benchmark colours and the task objects (see assets/tiny_sim_clip_MODEL_CARD.md)",
-        negatives=("the table", "an empty table"), templates=("a {}", "the {}")),
+        negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_CHECKPOINT),
+    "tiny-sim-v2": BackendSpec(
+        "tiny-sim-v2", "tiny-sim-v2", None,
+        "tiny-sim v2: 48 px input, trained by `gem-lite clip-pretrain --model tiny-sim-v2` (balanced kinds, "
+        "lookalike negatives, two captions per crop, rotation and lighting augmentation)",
+        negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_V2_CHECKPOINT),
     "ViT-B-32/openai": BackendSpec(
         "ViT-B-32/openai", "ViT-B-32-quickgelu", "openai",
         "OpenAI CLIP ViT-B/32 (QuickGELU as trained); ~600 MB, needs one online download"),
@@ -178,11 +187,12 @@ def load_backend(name: str = "tiny-sim", device: str | None = None, *, checkpoin
                  pretrained: bool = True) -> ClipBackend:
     """Load (or fetch from the per-process cache) the backend ``name`` on ``device``.
 
-    checkpoint: a weights file instead of the default (tiny-sim: ``assets/tiny_sim_clip.pt``;
-    real CLIP: a local open_clip ``.bin``/``.pt``/``.safetensors``). pretrained=False gives a
+    checkpoint: a weights file instead of the default (tiny-sim: ``assets/tiny_sim_clip.pt``,
+    tiny-sim-v2: ``assets/tiny_sim_v2_clip.pt``; real CLIP: a local open_clip ``.bin``/``.pt``/``.safetensors``). pretrained=False gives a
     random-init model of the same architecture (shape tests, CPU timing; never for relevancy).
     Raises ValueError for an unknown name, BackendUnavailableError when real weights are missing,
-    tiny_clip.CheckpointMismatchError when a checkpoint does not match its config.
+    tiny_clip.CheckpointMismatchError when a checkpoint does not match its config or holds another
+    (or an unknown) tiny-sim architecture.
     """
     if name not in BACKENDS:
         raise InputError(f"unknown CLIP backend {name!r}; valid names: {', '.join(BACKENDS)}")
@@ -202,12 +212,12 @@ def clear_cache() -> None:
 
 def _load_tiny_sim(spec: BackendSpec, device: str, checkpoint, pretrained: bool) -> ClipBackend:
     if not pretrained:
-        model, vocab, meta = tiny_clip.create().to(device), None, {"pretrained": False}
+        model, vocab, meta = tiny_clip.create(name=spec.model_name).to(device), None, {"pretrained": False}
     else:
-        model, vocab, meta = tiny_clip.load(checkpoint or TINY_SIM_CHECKPOINT, device)
+        model, vocab, meta = tiny_clip.load(checkpoint or spec.checkpoint, device, spec.model_name)
     mean, std = meta.get("mean", spec.mean), meta.get("std", spec.std)
     spec = BackendSpec(**{**spec.__dict__, "mean": tuple(mean), "std": tuple(std)})
-    return ClipBackend(spec.key, model, tiny_clip.tokenizer(), spec, device, vocab, meta)
+    return ClipBackend(spec.key, model, tiny_clip.tokenizer(spec.model_name), spec, device, vocab, meta)
 
 
 def offline() -> bool:

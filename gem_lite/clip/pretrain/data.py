@@ -11,8 +11,11 @@ Pipeline (every step seeded by one ``np.random.Generator``):
    the views), a square *context* window around it at native resolution, zero-padded at borders,
    plus a few windows of bare table. Neighbouring objects stay in the window as distractors.
 3. ``sample_batch``: a jittered square crop of a context (either object-relative, 0.7-2.6 x the
-   object's extent, or the relevancy extractor's fixed pixel size p), a flip and 90-degree turns,
-   a caption from its kind's templates, all resized to the model input like ``ClipBackend.preprocess``.
+   object's extent, or the relevancy extractor's fixed pixel size p), a flip and 90-degree turns
+   (or, ``CropConfig.rotate``, any angle; ``brightness``: a lighting scale), one caption (or
+   ``BatchConfig.n_captions``) from its kind's templates, all resized to the model input like
+   ``ClipBackend.preprocess``. ``BatchConfig`` also balances the kinds and puts lookalike kinds
+   (``LOOKALIKES``) side by side in a batch, as each other's negatives.
 
 Shapes: context (S, S, 3) uint8 with the object centred, S = max(3.5 x extent, 80) px;
 batch images (B, 3, S, S) float32 (S = the config's image_size) (normalised), class ids (B,) int64:
@@ -28,6 +31,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from ...config import ConfigBase
 from ...sim.assets import MUG_RADIUS
 from ...sim.colors import BROWNS, COLORS, EVAL_COLORS, TRAIN_COLORS, rgba
 from ...sim.shapes import SHAPE_NAMES
@@ -118,6 +122,17 @@ OBJECT_KINDS: tuple[ObjectKind, ...] = (
 each for the Hanoi disk / zone outline and the kitting shape of that name, as the instructions use
 one word for both; the 20 kit holes are uncoloured."""
 
+LOOKALIKES: tuple[tuple[str, ...], ...] = (
+    ("block", "square", "stand tile", "box", "rectangle", "pile", "hanoi side"),
+    ("ring", "circle", "bowl", "ring hole", "circle hole", "hexagon", "flower"),
+    ("mug", "mug handle", "bowl"),
+) + tuple((name, f"{name} hole") for name in SHAPE_NAMES) + (
+    tuple(n for name in SHAPE_NAMES if name.startswith("letter") for n in (name, f"{name} hole")),
+    tuple(n for name in SHAPE_NAMES if not name.startswith("letter") for n in (f"{name} hole",)),
+)
+"""Groups of kinds with similar footprints (block / square / tile / box seen from above; a shape
+and its hole; the letters; the holes of one kit): a lookalike batch draws from these side by side."""
+
 CLASSES: tuple[tuple[str, int], ...] = tuple((label, k) for k, kind in enumerate(OBJECT_KINDS) for label in kind.labels)
 """Class k = (label, kind index): every (colour or shade, kind) pair a caption can name."""
 EMPTY_CAPTIONS: tuple[str, ...] = ("the table", "an empty table", "empty space", "the empty table")
@@ -135,6 +150,13 @@ SOURCES = ("top_down", "front", "left", "right")
 def kind_index(name: str) -> int:
     """Kind name -> index in OBJECT_KINDS."""
     return [k.name for k in OBJECT_KINDS].index(name)
+
+
+def lookalike_kinds(kind: int) -> tuple[int, ...]:
+    """Indices of the other kinds that share a ``LOOKALIKES`` group with kind index ``kind`` (sorted)."""
+    name = OBJECT_KINDS[kind].name
+    names = {n for group in LOOKALIKES if name in group for n in group} - {name}
+    return tuple(sorted(kind_index(n) for n in names))
 
 
 def class_id(label: str, kind: str) -> int:
@@ -203,14 +225,17 @@ class SceneObject:
 
 
 @dataclass(frozen=True)
-class SceneConfig:
+class SceneConfig(ConfigBase):
     """Random pretraining scenes. n_objects: inclusive range. in_bowl: chance a block rests in a bowl.
-    margin: m kept free from the workspace border."""
+    margin: m kept free from the workspace border. balance: kinds are drawn with weight
+    ``ObjectKind.weight ** (1 - balance)``: 0 keeps the weights, 1 draws every kind equally often
+    (more shapes and kit holes to learn from)."""
 
     n_objects: tuple[int, int] = (4, 10)
     in_bowl: float = 0.15
     margin: float = 0.04
     max_tries: int = 200
+    balance: float = 0.0
 
 
 BOWL_LIFT = 0.004  # m: a block in a bowl rests on the bowl's floor
@@ -233,7 +258,7 @@ def random_scene(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> 
     """Non-overlapping objects on the workspace x in [0.25, 0.75], y in [-0.5, 0.5]; kinds drawn by
     ``weight`` (part kinds come with their whole objects), labels uniformly."""
     whole = [i for i, k in enumerate(OBJECT_KINDS) if k.builder is not None]
-    weights = np.array([OBJECT_KINDS[i].weight for i in whole])
+    weights = np.array([OBJECT_KINDS[i].weight for i in whole]) ** (1.0 - cfg.balance)
     n = int(rng.integers(cfg.n_objects[0], cfg.n_objects[1] + 1))
     placed: list[SceneObject] = []
     for _ in range(n):
@@ -332,13 +357,15 @@ def cut_contexts(image: np.ndarray, objects: list[tuple[np.ndarray, int]], sourc
 
 
 @dataclass(frozen=True)
-class CropConfig:
+class CropConfig(ConfigBase):
     """How training crops are cut from a context.
 
     relative: (lo, hi) crop side as a multiple of the object extent. fixed_px: per source, the
     extractor's patch size p (top-down 32, views 24), used with probability ``p_fixed`` and scaled
     by U(0.8, 1.25). jitter: max offset of the object centre from the crop centre, as a fraction
-    of the crop side.
+    of the crop side. rotate: turn each crop by a uniform angle (cut from a 1.5 x wider window, so
+    the corners hold scene, not padding) instead of a multiple of 90 degrees. brightness: scale
+    each crop's RGB by U(1 - b, 1 + b) (lighting; small, as the shades differ by ~20 %).
     """
 
     relative: tuple[float, float] = (0.7, 2.6)
@@ -346,6 +373,23 @@ class CropConfig:
     p_fixed: float = 0.5
     jitter: float = 0.3
     p_empty: float = 0.08
+    rotate: bool = False
+    brightness: float = 0.0
+
+
+@dataclass(frozen=True)
+class BatchConfig(ConfigBase):
+    """How a batch's samples are drawn.
+
+    balance: kinds drawn with weight ``ObjectKind.weight ** (1 - balance)`` (0: the weights, 1: every
+    kind equally). p_lookalike: chance that a sample's kind is drawn from the lookalikes of the
+    previous sample's kind (``lookalike_kinds``), so the loss must tell them apart. n_captions:
+    captions drawn per crop, each a positive of it (the text side of the batch is B x n_captions).
+    """
+
+    balance: float = 0.0
+    p_lookalike: float = 0.0
+    n_captions: int = 1
 
 
 def crop_box(side_ctx: int, extent: float, source: int, rng: np.random.Generator,
@@ -363,50 +407,96 @@ def crop_box(side_ctx: int, extent: float, source: int, rng: np.random.Generator
     return int(top), int(left), side
 
 
-def resize_crops(crops: list[np.ndarray], size: int, mean, std) -> torch.Tensor:
-    """List of (h, w, 3) uint8 -> (N, 3, size, size) normalised float32, as ClipBackend.preprocess."""
+def _resized(crops: list[np.ndarray], size: int) -> torch.Tensor:
+    """List of (h, w, 3) uint8 -> (N, 3, size, size) float32 in [0, 1] (bilinear, antialiased)."""
     out = []
     for c in crops:
         x = torch.from_numpy(np.ascontiguousarray(c)).permute(2, 0, 1)[None].float() / 255.0
         out.append(F.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=True))
-    x = torch.cat(out)
+    return torch.cat(out)
+
+
+def _normalised(x: torch.Tensor, mean, std) -> torch.Tensor:
     return (x - torch.tensor(mean).view(1, 3, 1, 1)) / torch.tensor(std).view(1, 3, 1, 1)
 
 
+def resize_crops(crops: list[np.ndarray], size: int, mean, std) -> torch.Tensor:
+    """List of (h, w, 3) uint8 -> (N, 3, size, size) normalised float32, as ClipBackend.preprocess."""
+    return _normalised(_resized(crops, size), mean, std)
+
+
+ROTATE_MARGIN = 1.5
+"""A turned crop is sampled from a window this many times its side (> sqrt 2: no empty corners)."""
+
+
+def rotate_crops(windows: list[np.ndarray], angles: np.ndarray, size: int, mean, std) -> torch.Tensor:
+    """Turned crops: (N,) square uint8 windows, ROTATE_MARGIN x the crop side and centred on it, and
+    (N,) angles (rad) -> (N, 3, size, size) normalised float32, the central 1 / ROTATE_MARGIN of each
+    window turned by its angle (bilinear)."""
+    outer = int(np.ceil(size * ROTATE_MARGIN))
+    x = _resized(windows, outer)                                      # (N, 3, outer, outer)
+    cos, sin = torch.as_tensor(np.cos(angles)).float(), torch.as_tensor(np.sin(angles)).float()
+    k = size / outer                                                   # output covers the central part
+    theta = torch.stack([torch.stack([cos * k, -sin * k, torch.zeros_like(cos)], -1),
+                         torch.stack([sin * k, cos * k, torch.zeros_like(cos)], -1)], 1)  # (N, 2, 3)
+    grid = F.affine_grid(theta, (len(windows), 3, size, size), align_corners=False)
+    return _normalised(F.grid_sample(x, grid, mode="bilinear", align_corners=False), mean, std)
+
+
 def sample_batch(pool: ContextPool, rng: np.random.Generator, batch_size: int, image_size: int, mean, std,
-                 cfg: CropConfig = CropConfig()) -> tuple[torch.Tensor, list[str], torch.Tensor, torch.Tensor]:
-    """One training batch: (B, 3, S, S) images, B captions, (B,) class ids, (B,) bool kind-only.
+                 cfg: CropConfig = CropConfig(), batch: BatchConfig = BatchConfig()
+                 ) -> tuple[torch.Tensor, list[str], torch.Tensor, torch.Tensor]:
+    """One training batch: (B, 3, S, S) images, B x n captions, (B,) class ids, (B x n,) bool kind-only
+    (n = ``batch.n_captions``; captions n * i .. n * i + n - 1 belong to image i).
 
     A kind is drawn by ``ObjectKind.weight`` (so the 18 shapes do not crowd out the blocks and
-    bowls), then a class of it present in the pool, then a random context of that class; the table
-    class with probability ``cfg.p_empty``. kind-only[i]: caption i names its kind but no colour
-    (a positive for every class of that kind, see ``train.clip_loss``). Crops get a random flip
-    and 90-degree turn.
+    bowls; ``batch.balance`` evens it out) or, with ``batch.p_lookalike``, among the lookalikes of
+    the previous sample's kind; then a class of it present in the pool, then a random context of
+    that class; the table class with probability ``cfg.p_empty``. kind-only[j]: caption j names its
+    kind but no colour (a positive for every class of that kind, see ``train.clip_loss``). Crops get
+    a random flip and a 90-degree turn (any angle with ``cfg.rotate``), and a lighting scale.
     """
     by_class = [np.flatnonzero(pool.classes == k) for k in range(N_CLASSES + 1)]
     kinds = sorted({int(CLASS_KIND[k]) for k in range(N_CLASSES) if by_class[k].size})
-    weights = np.array([OBJECT_KINDS[k].weight for k in kinds])
+    weights = np.array([OBJECT_KINDS[k].weight for k in kinds]) ** (1.0 - batch.balance)
     in_kind = {k: [c for c in range(N_CLASSES) if CLASS_KIND[c] == k and by_class[c].size] for k in kinds}
-    crops, captions, ks, kind_only = [], [], [], []
+    look = {k: [j for j in lookalike_kinds(k) if j in in_kind] for k in kinds}
+    crops, angles, captions, ks, kind_only, previous = [], [], [], [], [], None
     for _ in range(batch_size):
         if rng.random() < cfg.p_empty and by_class[EMPTY_CLASS].size:
             k = EMPTY_CLASS
         else:
-            options = in_kind[kinds[rng.choice(len(kinds), p=weights / weights.sum())]]
-            k = options[rng.integers(len(options))]
+            # short-circuit: with p_lookalike = 0 the generator draws exactly as before it existed
+            if batch.p_lookalike and previous is not None and look[previous] and rng.random() < batch.p_lookalike:
+                kind = look[previous][rng.integers(len(look[previous]))]
+            else:
+                kind = kinds[rng.choice(len(kinds), p=weights / weights.sum())]
+            options = in_kind[kind]
+            k, previous = options[rng.integers(len(options))], kind
         i = by_class[k][rng.integers(by_class[k].size)]
         img = pool.images[i]
         top, left, side = crop_box(img.shape[0], float(pool.extent[i]), int(pool.source[i]), rng, cfg)
-        crop = img[top:top + side, left:left + side]
+        if cfg.rotate:
+            crop = _window(img, top + side / 2, left + side / 2, int(np.ceil(side * ROTATE_MARGIN)))
+        else:
+            crop = img[top:top + side, left:left + side]
         if rng.random() < 0.5:
             crop = crop[:, ::-1]
-        crops.append(np.rot90(crop, int(rng.integers(4))))
-        text, only = caption(k, rng)
-        captions.append(text)
-        kind_only.append(only)
+        if cfg.rotate:
+            angles.append(rng.uniform(0, 2 * np.pi))
+        else:
+            crop = np.rot90(crop, int(rng.integers(4)))
+        if cfg.brightness:
+            crop = np.clip(crop * rng.uniform(1 - cfg.brightness, 1 + cfg.brightness), 0, 255).astype(np.uint8)
+        crops.append(crop)
+        for _ in range(batch.n_captions):
+            text, only = caption(k, rng)
+            captions.append(text)
+            kind_only.append(only)
         ks.append(k)
-    return (resize_crops(crops, image_size, mean, std), captions, torch.as_tensor(ks),
-            torch.as_tensor(kind_only))
+    images = (rotate_crops(crops, np.asarray(angles), image_size, mean, std) if cfg.rotate
+              else resize_crops(crops, image_size, mean, std))
+    return images, captions, torch.as_tensor(ks), torch.as_tensor(kind_only)
 
 
 def eval_crops(pool: ContextPool, seed: int = 0, cfg: CropConfig = CropConfig()) -> tuple[list, np.ndarray]:

@@ -33,10 +33,38 @@ def _kind_rows(m: dict, e: dict) -> str:
     return "\n".join(rows)
 
 
+def _task_rows(m: dict, e: dict) -> str:
+    """One markdown table row per task of ``train.TASK_KINDS`` (absent from cards of older runs)."""
+    keys = sorted(k for k in m if k.startswith("kind_in_task/"))
+    return "\n".join(f"| {k.split('/', 1)[1]} | {_pct(m[k])} | {_pct(e.get(k, float('nan')))} |" for k in keys) \
+        or "| (not measured by this run) | n/a | n/a |"
+
+
+def _recipe_changes(cfg: dict) -> str:
+    """One sentence on the settings a recipe changes from v1's defaults ("" for v1 itself)."""
+    scenes, crops, batch = cfg.get("scenes", {}), cfg.get("crops", {}), cfg.get("batch", {})
+    parts = []
+    if scenes.get("balance"):
+        parts.append(f"scene kinds drawn with weight ** {1 - scenes['balance']:g} (more shapes and holes)")
+    if batch.get("balance"):
+        parts.append(f"batch kinds drawn with weight ** {1 - batch['balance']:g}")
+    if batch.get("p_lookalike"):
+        parts.append(f"with chance {batch['p_lookalike']:g} a sample's kind is a lookalike of the previous "
+                     "sample's (`data.LOOKALIKES`: block / square / tile / box, a shape and its hole, the letters)")
+    if batch.get("n_captions", 1) > 1:
+        parts.append(f"{batch['n_captions']} captions per crop, all positives")
+    if crops.get("rotate"):
+        parts.append("any-angle turns instead of 90-degree ones")
+    if crops.get("brightness"):
+        parts.append(f"a lighting scale U(1 -/+ {crops['brightness']:g}) per crop")
+    return ("\n- Changes from the v1 recipe: " + "; ".join(parts) + ".") if parts else ""
+
+
 def render_card(meta: dict, checkpoint: Path) -> str:
     """Markdown text of the card for ``meta`` (as returned by ``train.pretrain``)."""
     cfg, m, e = meta["config"], meta["metrics"]["mixed"], meta["metrics"]["extractor"]
-    vision = model_config()["vision_cfg"]
+    name = meta.get("model_name", "tiny-sim")
+    vision = model_config(name)["vision_cfg"]
     px, patch = vision["image_size"], vision["patch_size"]
     size_mb = checkpoint.stat().st_size / 1e6 if checkpoint.is_file() else float("nan")
     sha = hashlib.sha256(checkpoint.read_bytes()).hexdigest() if checkpoint.is_file() else "n/a"
@@ -57,10 +85,10 @@ def render_card(meta: dict, checkpoint: Path) -> str:
     kinds = ", ".join(k.name for k in OBJECT_KINDS if k.name not in shapes + holes)
     kinds += f"; {len(shapes)} kitting shapes ({', '.join(shapes)}); {len(holes)} kit holes"
     n_classes = m.get("n_classes", N_CLASSES)
-    return f"""# Model card: tiny-sim (`{checkpoint.name}`)
+    return f"""# Model card: {name} (`{checkpoint.name}`)
 
 **Not CLIP.** A CLIP-*architecture* model (open_clip's own `CLIP` class and `SimpleTokenizer`,
-config `gem_lite/clip/model_configs/tiny-sim.json`) trained **from scratch** by
+config `gem_lite/clip/model_configs/{name}.json`) trained **from scratch** by
 `gem-lite clip-pretrain` on crops of the kit's own pybullet renders. It knows
 {len(COLOR_NAMES)} colour words, the stands' brown shades and {len(OBJECT_KINDS)} object kinds of the registered
 tasks ({kinds}): {n_classes} classes, nothing else. It exists so that the relevancy pipeline runs offline; with network access, switch the
@@ -85,7 +113,7 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
   draws a kind by weight, then a class, cuts a fresh jittered square crop per sample (0.7-2.6 x the
   object's extent, or the extractor's p = 32 top-down / 24 in the views), random flips and 90-degree
   turns, and draws a caption from that kind's templates ("a {{c}} {{o}}", "the handle of the {{c}} mug",
-  "put the block on the {{c}} block", "pack the {{o}}", ...); 8 % bare-table crops ("the table").
+  "put the block on the {{c}} block", "pack the {{o}}", ...); 8 % bare-table crops ("the table").{_recipe_changes(cfg)}
 - Loss: symmetric multi-positive InfoNCE (same-class captions are all positives; a caption that
   names the kind but no colour, e.g. "the pentagon", is a positive for every class of its kind),
   learnt temperature.
@@ -96,7 +124,7 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
   {meta['total_seconds'] / 60:.1f} min, with {cfg['threads']} torch thread(s) on {meta['machine']},
   load average {load} (1/5/15 min) at the end, shared with other jobs (an idle machine is faster).
   torch {meta['torch']}, {meta['date_utc']} UTC. Final training loss {meta['final_loss']:.3f}.
-- Reproduce: `gem-lite clip-pretrain --seed {cfg['seed']} --steps {cfg['steps']} --n-scenes {cfg['n_scenes']}
+- Reproduce: `gem-lite clip-pretrain --model {name} --seed {cfg['seed']} --steps {cfg['steps']} --n-scenes {cfg['n_scenes']}
   --threads {cfg['threads']}` (or `python -m gem_lite.cli clip-pretrain ...`). The same
   seed gives the same scenes, crops, captions and init; float results can differ slightly across
   CPUs, thread counts and torch builds, so re-check the numbers below after retraining.
@@ -119,6 +147,13 @@ the wrong colour):
 |---|---|---|---|---|
 {_kind_rows(m, e)}
 
+Per task: the kind right among the kinds that task's scenes hold (`train.TASK_KINDS`; prompts of
+those kinds' classes only):
+
+| task | training-like crops | extractor crops |
+|---|---|---|
+{_task_rows(m, e)}
+
 Per colour (training-like crops): {colours}. Weakest: {weakest}.
 "Unseen colours" are unseen by the robot demos only: tiny-sim is trained on all 11 colours, like
 internet CLIP knows colours the demos never show.
@@ -129,7 +164,7 @@ internet CLIP knows colours the demos never show.
   map for it is meaningless. Some known words are not *grounded*: the spatial words of align-rope
   ("front", "back", "left", "right", "tip", "corner") and of kit holes ("top", "bottom") appear in
   captions, but crops are turned and flipped at random, so they cannot mean a direction. `ClipBackend.unknown_words(text)` lists such words; the relevancy code warns.
-- **Telling its {len(OBJECT_KINDS)} object kinds apart.** From a 32 px crop the kind is right only
+- **Telling its {len(OBJECT_KINDS)} object kinds apart.** From a {px} px crop the kind is right only
   {_pct(m['kind_only'])} of the time: similar footprints (a block, the square shape, a stand tile, a
   box seen from above; the 18 shapes and 20 holes) are confused. Within a task's scene, where the
   distractors are mostly the same kind in other colours, the colour or shade is right

@@ -1,0 +1,189 @@
+"""tiny-sim v2: its own registered architecture beside v1, the v2 recipe's data pipeline (balanced
+kinds, lookalike neighbours, several captions per crop, any-angle turns, lighting), deterministic
+tiny-budget training and exact resume."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from gem_lite.cli import build_parser
+from gem_lite.clip import tiny_clip
+from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
+from gem_lite.clip.pretrain import data
+from gem_lite.clip.pretrain import train as pretrain
+from gem_lite.clip.pretrain.data import (CLASS_KIND, EMPTY_CLASS, BatchConfig, CropConfig, lookalike_kinds,
+                                         rotate_crops, sample_batch, vocabulary)
+from gem_lite.clip.pretrain.scenes import render_pool
+from gem_lite.clip.tiny_clip import CheckpointMismatchError
+from gem_lite.errors import DataError
+
+MEAN, STD = (0.5,) * 3, (0.25,) * 3
+TINY = replace(pretrain.V2, steps=4, warmup=2, batch_size=12, n_scenes=2, n_eval_scenes=1, checkpoint_every=2)
+"""The v2 recipe on a tiny budget (2 scenes, 4 steps of 12 crops x 2 captions)."""
+
+
+@pytest.fixture(scope="module")
+def pool():
+    return render_pool(2, seed=7, scene_cfg=TINY.scenes, progress=False)
+
+
+def _weights(model) -> dict:
+    return {k: v.detach().clone() for k, v in model.state_dict().items()}
+
+
+def _assert_same(a: dict, b: dict) -> None:
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+
+
+def test_v2_is_a_registered_open_clip_model_beside_v1(tmp_path):
+    import open_clip
+
+    assert set(tiny_clip.model_names()) >= {"tiny-sim", "tiny-sim-v2"}
+    backend = load_backend("tiny-sim-v2", "cpu", pretrained=False)
+    assert isinstance(backend.model, open_clip.CLIP) and backend.image_size == 48
+    assert tiny_clip.model_config("tiny-sim-v2")["vision_cfg"]["image_size"] == 48
+    assert tiny_clip.model_config("tiny-sim")["vision_cfg"]["image_size"] == 32  # v1 untouched
+    assert backend.tokenizer.context_length == 16
+    assert backend.encode_images(np.zeros((2, 40, 40, 3), np.uint8)).shape == (2, 128)
+    path = tiny_clip.save(tmp_path / "v2.pt", backend.model, vocabulary=vocabulary(), table_seed=0, meta={},
+                          name="tiny-sim-v2")
+    ckpt = torch.load(path, weights_only=True)
+    assert ckpt["model_name"] == "tiny-sim-v2" and ckpt["model_cfg"] == tiny_clip.model_config("tiny-sim-v2")
+    loaded = load_backend("tiny-sim-v2", "cpu", checkpoint=str(path))
+    assert loaded.image_size == 48 and loaded.known_words == frozenset(vocabulary())
+
+
+def test_each_version_refuses_the_other_and_unknown_names(tmp_path):
+    v2 = tiny_clip.save(tmp_path / "v2.pt", tiny_clip.create(name="tiny-sim-v2"), vocabulary=vocabulary(),
+                        table_seed=0, meta={}, name="tiny-sim-v2")
+    with pytest.raises(CheckpointMismatchError, match=r"holds a 'tiny-sim-v2' model, not 'tiny-sim'.*--backend tiny-sim-v2"):
+        load_backend("tiny-sim", "cpu", checkpoint=str(v2))
+    assert TINY_SIM_CHECKPOINT.is_file()
+    with pytest.raises(CheckpointMismatchError, match=r"holds a 'tiny-sim' model, not 'tiny-sim-v2'"):
+        load_backend("tiny-sim-v2", "cpu", checkpoint=str(TINY_SIM_CHECKPOINT))
+    ckpt = torch.load(v2, weights_only=True)
+    ckpt["model_name"] = "tiny-sim-v9"
+    torch.save(ckpt, tmp_path / "v9.pt")
+    with pytest.raises(CheckpointMismatchError, match=r"'tiny-sim-v9'.*known: tiny-sim, tiny-sim-v2"):
+        tiny_clip.load(tmp_path / "v9.pt", name="tiny-sim-v2")
+    assert load_backend("tiny-sim", "cpu").image_size == 32  # the bundled v1 still loads as v1
+
+
+def test_batches_are_a_function_of_the_seed(pool):
+    def draw(seed):
+        return sample_batch(pool, np.random.default_rng(seed), 24, 48, MEAN, STD, TINY.crops, TINY.batch)
+
+    a, b, c = draw(0), draw(0), draw(1)
+    assert torch.equal(a[0], b[0]) and a[1] == b[1] and torch.equal(a[2], b[2]) and torch.equal(a[3], b[3])
+    assert not torch.equal(a[0], c[0])  # another seed, other crops
+    images, captions, classes, kind_only = a
+    assert images.shape == (24, 3, 48, 48) and len(captions) == 48 and kind_only.shape == (48,)
+    assert all(set(tiny_clip.words(t)) <= set(vocabulary()) for t in captions)
+
+
+def test_lookalike_batches_put_lookalike_kinds_side_by_side(pool):
+    """With p_lookalike = 1 every object sample after the first is a lookalike of the one before
+    it (where the pool has one); with 0, far fewer are."""
+    def share(p):
+        _, _, classes, _ = sample_batch(pool, np.random.default_rng(3), 200, 16, MEAN, STD, CropConfig(),
+                                        BatchConfig(p_lookalike=p))
+        kinds = [int(CLASS_KIND[k]) for k in classes.tolist() if k != EMPTY_CLASS]
+        present = set(kinds) | {int(CLASS_KIND[k]) for k in pool.classes if k != EMPTY_CLASS}
+        pairs = [(a, b) for a, b in zip(kinds, kinds[1:]) if set(lookalike_kinds(a)) & present]
+        return np.mean([b in lookalike_kinds(a) for a, b in pairs])
+
+    assert share(1.0) == 1.0
+    assert share(0.0) < 0.5
+
+
+def test_two_captions_per_crop_are_both_positives():
+    classes = torch.tensor([data.class_id("red", "block"), data.class_id("blue", "pentagon")])
+    text_classes = classes.repeat_interleave(2)
+    kind_only = torch.tensor([False, False, False, True])  # caption 3 "the pentagon"
+    g = torch.Generator().manual_seed(0)
+    img = torch.nn.functional.normalize(torch.randn(2, 8, generator=g), dim=-1)
+    txt = torch.nn.functional.normalize(torch.randn(4, 8, generator=g), dim=-1)
+    scale = torch.tensor(10.0)
+    logits = scale * img @ txt.T  # (2, 4)
+    positive = torch.tensor([[1.0, 1, 0, 0], [0, 0, 1, 1]])
+
+    def ce(lg, pos):
+        return -(pos / pos.sum(1, keepdim=True) * torch.log_softmax(lg, 1)).sum(1).mean()
+
+    expected = (ce(logits, positive) + ce(logits.T, positive.T)) / 2
+    got = pretrain.clip_loss(img, txt, classes, scale, kind_only, text_classes)
+    assert float(got) == pytest.approx(float(expected), abs=1e-6)
+    wrong = pretrain.clip_loss(img, txt, classes, scale, kind_only, text_classes.flip(0))
+    assert float(wrong) != pytest.approx(float(expected), abs=1e-3)  # the pairing matters
+
+
+def test_rotate_crops_turns_the_central_part():
+    rng = np.random.default_rng(0)
+    window = rng.integers(0, 256, (60, 60, 3), dtype=np.uint8)
+    window[:30] = 255  # top half white: a turn by pi puts it at the bottom
+    centre = window[10:50, 10:50]
+    straight = rotate_crops([window], np.array([0.0]), 40, (0.0,) * 3, (1.0,) * 3)[0]
+    turned = rotate_crops([window], np.array([np.pi]), 40, (0.0,) * 3, (1.0,) * 3)[0]
+    ref = torch.from_numpy(centre.astype(np.float32) / 255).permute(2, 0, 1)
+    assert (straight - ref).abs().mean() < 0.08
+    assert (turned - ref.flip(1).flip(2)).abs().mean() < 0.08
+    assert (turned - ref).abs().mean() > 0.2
+
+
+def test_tiny_budget_pretrain_is_deterministic_from_its_seed(tmp_path):
+    """The clip-pretrain entry point twice with one seed writes the same weights; another seed not."""
+    metas, states = [], []
+    for run in ("a", "b"):
+        metas.append(pretrain.pretrain(TINY, out=tmp_path / run / "v2.pt", progress=False))
+        states.append(torch.load(tmp_path / run / "v2.pt", weights_only=True))
+        assert not pretrain.state_path(tmp_path / run / "v2.pt").exists()  # a finished run leaves no resume file
+    _assert_same(states[0]["state_dict"], states[1]["state_dict"])
+    assert torch.equal(states[0]["token_rows"], states[1]["token_rows"])
+    assert metas[0]["steps_done"] == 4 and metas[0]["model_name"] == "tiny-sim-v2" == states[0]["model_name"]
+    pretrain.pretrain(replace(TINY, seed=2), out=tmp_path / "c" / "v2.pt", progress=False)
+    other = torch.load(tmp_path / "c" / "v2.pt", weights_only=True)
+    assert not torch.equal(other["state_dict"]["visual.proj"], states[0]["state_dict"]["visual.proj"])
+    card = (tmp_path / "a" / "v2_MODEL_CARD.md").read_text()
+    assert "# Model card: tiny-sim-v2" in card and "--model tiny-sim-v2" in card and "any-angle turns" in card
+
+
+def test_interrupted_run_resumes_to_the_same_weights(pool, tmp_path, monkeypatch):
+    full = tiny_clip.create(0, 0, "tiny-sim-v2")
+    pretrain.train(full, pool, TINY, progress=False)
+
+    calls = {"n": 0}
+    real = pretrain.sample_batch
+
+    def interrupt_at_step_4(*args, **kwargs):  # step index 3: three steps done, one periodic save at 2
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    state = pretrain.state_path(tmp_path / "v2.pt")
+    monkeypatch.setattr(pretrain, "sample_batch", interrupt_at_step_4)
+    model = tiny_clip.create(0, 0, "tiny-sim-v2")
+    with pytest.raises(KeyboardInterrupt):
+        pretrain.train(model, pool, TINY, progress=False, resume=state)
+    assert torch.load(state, weights_only=True)["step"] == 3
+    monkeypatch.setattr(pretrain, "sample_batch", real)
+    with pytest.raises(DataError, match="another config"):
+        pretrain.train(tiny_clip.create(0, 0, "tiny-sim-v2"), pool, replace(TINY, lr=1e-3), progress=False,
+                       resume=state)
+    resumed = tiny_clip.create(0, 0, "tiny-sim-v2")  # fresh weights: all state comes from the file
+    log = pretrain.train(resumed, pool, TINY, progress=False, resume=state)
+    assert log["resumed_from_step"] == 3 and log["steps_done"] == 4
+    _assert_same(_weights(full), _weights(resumed))
+
+
+def test_cli_picks_the_v2_recipe():
+    args = build_parser().parse_args(["clip-pretrain", "--model", "tiny-sim-v2", "--steps", "7"])
+    assert args.model == "tiny-sim-v2" and pretrain.PRESETS[args.model].crops.rotate
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["clip-pretrain", "--model", "tiny-sim-v9"])
+    with pytest.raises(ValueError, match="PretrainConfig.model must be one of"):
+        replace(pretrain.V2, model="tiny-sim-v9")
