@@ -73,6 +73,25 @@ def summary(m: dict) -> dict:
     return out
 
 
+TABLE_KEYS = (("all", "all 313"), ("kind_only", "kind"), ("colour_only", "colour"),
+              ("kind_in_task/towers-of-hanoi-seq", "kind in hanoi"), ("kind_in_task/assembling-kits-seq", "kind in kits"),
+              ("kind_in_task/packing-shapes", "kind in packing-shapes"), ("kind_in_task/separating-piles", "kind in piles"),
+              ("kind_in_task/align-rope", "kind in rope"), ("kind/ring", "ring"), ("kind/pile", "pile"),
+              ("kind/rope", "rope"), ("kind/square", "square"), ("kind/block", "block"),
+              ("kind/mean of 20 holes", "holes (mean)"), ("kind/mean of 8 letters", "letters (mean)"))
+
+
+def table(records: list[dict], crops: str = "mixed") -> str:
+    """Markdown table of pilot records (``crops``: "mixed" training-like or "extractor" crops)."""
+    head = "| pilot | loss | CPU-s | " + " | ".join(t for _, t in TABLE_KEYS) + " |"
+    rows = [head, "|" + "---|" * (3 + len(TABLE_KEYS))]
+    for r in records:
+        m = r[crops]
+        cells = " | ".join("n/a" if m[k] != m[k] else f"{100 * m[k]:.1f}" for k, _ in TABLE_KEYS)
+        rows.append(f"| {r['pilot']} | {r['final_loss']:.2f} | {r['train_cpu_s']:.0f} | {cells} |")
+    return "\n".join(rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=300)
@@ -83,7 +102,14 @@ def main() -> None:
     ap.add_argument("--out", default="benchmarks/clip_v2_pilots.jsonl")
     ap.add_argument("--save", default=None, help="folder for each pilot's checkpoint (P0.pt, ...), e.g. for "
                                                  "bench_relevancy.py --checkpoint")
+    ap.add_argument("--table", action="store_true", help="print the markdown tables of --out's records and stop")
     args = ap.parse_args()
+    if args.table:
+        records = [json.loads(line) for line in Path(args.out).read_text().splitlines() if line.strip()]
+        records.sort(key=lambda r: r["pilot"])
+        for crops in ("mixed", "extractor"):
+            print(f"\n{crops} crops (% of val crops)\n\n{table(records, crops)}")
+        return
     torch.set_num_threads(1)
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
