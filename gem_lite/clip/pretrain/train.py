@@ -91,7 +91,7 @@ class PretrainConfig(ConfigBase):
             raise InputError(f"BatchConfig.n_captions must be at least 1, got {self.batch.n_captions}")
 
 
-V2 = PretrainConfig(model="tiny-sim-v2", steps=1200, scenes=SceneConfig(balance=0.5),
+V2 = PretrainConfig(model="tiny-sim-v2", steps=2000, scenes=SceneConfig(balance=0.5),
                     crops=CropConfig(rotate=True, brightness=0.1),
                     batch=BatchConfig(balance=0.5, p_lookalike=0.3, n_captions=2))
 """tiny-sim v2's recipe (not yet trained in full: see ``benchmarks/clip_v2_pilots.md``)."""
