@@ -35,10 +35,10 @@ import torch
 import torch.nn.functional as F
 from tqdm.auto import tqdm
 
-from ...sim.shapes import SHAPE_NAMES
 from ...config import ConfigBase, resolve_device
 from ...errors import DataError, InputError
 from ...io import atomic_torch_save, load_torch
+from ...sim.shapes import SHAPE_NAMES
 from .. import tiny_clip
 from ..backends import OPENAI_MEAN, OPENAI_STD
 from .data import (CLASS_COLOUR, CLASS_KIND, CLASSES, COLOR_NAMES, EMPTY_CLASS, N_CLASSES, OBJECT_KINDS, SOURCES,
