@@ -62,9 +62,9 @@ def _env_config(args):
 
 
 def cmd_tasks(args) -> None:
-    from .sim.tasks import TASKS
+    from .sim.tasks import ALL_TASKS
 
-    for name, cls in TASKS.items():
+    for name, cls in ALL_TASKS.items():
         for variant in cls.variants or (None,):
             print(f"{name + '-' + variant if variant else name:40s} {cls.__doc__.strip().splitlines()[0]}")
 

@@ -5,7 +5,7 @@ import pytest
 
 from gem_lite.perception.instructions import TEMPLATES
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.sim.tasks import TASKS
+from gem_lite.sim.tasks import ALL_TASKS
 
 CASES = [  # instruction, task, pick phrase, place phrase
     ("put the red blocks in a blue bowl", "put-block-in-bowl", "red block", "blue bowl"),
@@ -41,9 +41,9 @@ def test_every_template_has_a_test_row():
 def test_the_templates_are_the_tasks_own():
     """One table for tasks and parser: keyed by registry name, each task formats its own template,
     and what a task writes parses back under its own name (every field filled with 'red')."""
-    assert {t.task for t in TEMPLATES} == set(TASKS)
+    assert {t.task for t in TEMPLATES} == set(ALL_TASKS)
     for t in TEMPLATES:
-        assert TASKS[t.task].template == t.form
+        assert ALL_TASKS[t.task].template == t.form
         fields = {name: "red" for name in re.findall(r"\?P<(\w+)>", t.pattern)}
         assert parse_instruction(t.form.format(**fields), task=t.task).task == t.task
 

@@ -46,8 +46,15 @@ TEMPLATES: tuple[Template, ...] = (
     Template("pick-object-part-in-box", "pick the {colour} mug by its handle and place it in the brown box",
              r"pick the (?P<colour>.+?) mug by its handle and place it in the (?P<box>brown) box",
              "{colour} mug", "{box} box"),
+    Template("spatial-mug-in-box", "pick the {colour} mug by its handle and place it in the brown box",
+             r"pick the (?P<colour>.+?) mug by its handle and place it in the (?P<box>brown) box",
+             "{colour} mug", "{box} box"),
+    Template("novel-object-in-box", "pick the {obj} and place it into the brown box",
+             r"pick the (?P<obj>.+?) and place it into the (?P<box>brown) box", "{obj}", "{box} box"),
 )
-"""Order matters where forms overlap: put-block-in-bowl is tried before stack-block-pyramid-seq."""
+"""Order matters where forms overlap: put-block-in-bowl is tried before stack-block-pyramid-seq. The
+spatial study's mug task shares the mug task's form; a sentence parsed without a task name is read
+as the earlier one, which gives the same phrases."""
 
 
 def template_of(task: str) -> Template:

@@ -24,7 +24,7 @@ from ...perception.instructions import template_of
 from ..assets import MUG_HANDLE, MUG_HEIGHT, MUG_RADIUS, add_block, add_mug
 from ..colors import rgba, split_colors
 from .put_block_in_bowl import BLOCK_FOOTPRINT, BLOCK_RADIUS
-from .task import Goal, Part, Task, Zone, box_points, spawn_container, world_to_object
+from .task import Goal, Part, Target, Task, Zone, box_points, spawn_container, world_to_object
 
 HANDLE = Part((*MUG_HANDLE[0][:2], 0.0), (*MUG_HANDLE[1][:2], MUG_HEIGHT + 0.01))
 """The handle's footprint at any height: x and y tell handle from body (the top-down surface points
@@ -73,18 +73,23 @@ class PickObjectPartInBox(Task):
             env.register(add_block(env.client, rgba(color), (*bxy, 0.02), yaw), BLOCK_RADIUS, movable=True,
                          label=f"{color} block")
 
+        self.set_mug_goal(env, mugs[0], colors[0], box, target, size)
+        self.colors = {"pick": colors[0], "distractors": colors[1:]}
+
+    def set_mug_goal(self, env, mug: int, color: str, box: int, target: Target, size) -> None:
+        """The one goal (``mug`` into the box of footprint size[:2] at ``target``, by its handle),
+        max_steps = 2, and the grasp monitor that the handle rule reads."""
         self.goals = [Goal(
-            objects=(mugs[0],), symmetries=(0.0,), targets=(target,), matches=np.ones((1, 1), dtype=bool),
-            instruction=self.template.format(colour=colors[0]), target_bodies=(box,), metric="zone",
+            objects=(mug,), symmetries=(0.0,), targets=(target,), matches=np.ones((1, 1), dtype=bool),
+            instruction=self.template.format(colour=color), target_bodies=(box,), metric="zone",
             zone=Zone(target, tuple(size[:2]), zmax=ZONE_ZMAX),
             points=(box_points(MUG_HI - MUG_LO) + (MUG_LO + MUG_HI) / 2,), pick_part=HANDLE,
             pick_symmetries=(2 * np.pi,))]  # a mug has none
         self.max_steps = 2
-        self.colors = {"pick": colors[0], "distractors": colors[1:]}
         self.grasp_on_part: bool | None = None
         # Replace the monitor of an earlier episode of this env (stale ones only ever return).
         env.frame_callbacks[:] = [c for c in env.frame_callbacks if not isinstance(c, GraspMonitor)]
-        env.frame_callbacks.append(GraspMonitor(env, self, mugs[0], HANDLE))
+        env.frame_callbacks.append(GraspMonitor(env, self, mug, HANDLE))
 
     def goal_score(self, env, goal: Goal) -> float:
         """The zone score, but 0 unless the latest grasp of the mug was on its handle."""

@@ -163,6 +163,7 @@ class Task:
     variant: str | None = None
     name: ClassVar[str] = "task"
     variants: ClassVar[tuple[str, ...]] = ()
+    variant_rule: ClassVar[str] = ""  # how parametrised variants are spelled, for error messages
     pos_eps: ClassVar[float] = 0.01  # m, benchmark default
     rot_eps: ClassVar[float] = float(np.deg2rad(15))
     completion: ClassVar[str] = "task completed."
@@ -173,6 +174,12 @@ class Task:
     max_steps: int = field(default=1, init=False)
     progress: float = field(default=0.0, init=False)
     total_reward: float = field(default=0.0, init=False)
+
+    @classmethod
+    def has_variant(cls, variant: str) -> bool:
+        """Whether ``variant`` names a variant of this task (a task with parametrised variants, such
+        as the Sec. IV-C studies' 'translations-n6-s0', overrides this)."""
+        return variant in cls.variants
 
     @property
     def full_name(self) -> str:
