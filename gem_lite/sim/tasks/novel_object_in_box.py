@@ -10,7 +10,7 @@ shapes' rule); max_steps = 2 (one try, one retry).
 Variant 'n{n}-s{s}': the training objects are ``study.training_subset(n, s)``; training and
 validation seeds name them in turn, test seeds name the other 12 - n in turn (all 12 when n = 12,
 where nothing is left unseen), so the test score is the score on objects and words no
-demonstration showed (``test_objects``). Distractors come from all 12 in every split.
+demonstration showed (``held_out_objects``). Distractors come from all 12 in every split.
 """
 from __future__ import annotations
 
@@ -30,20 +30,20 @@ N_TRAIN_POINTS = (12, 9, 6, 3)
 """The study's numbers of training objects (paper Sec. IV-C)."""
 
 
-def train_objects(variant: str) -> tuple[int, ...]:
+def training_objects(variant: str) -> tuple[int, ...]:
     """Indices into ``OBJECT_SET`` of the objects the variant's demonstrations name."""
     return training_subset(*parse_subset(variant, "novel-object-in-box"), SUBSET_SALT)
 
 
-def test_objects(variant: str) -> tuple[int, ...]:
+def held_out_objects(variant: str) -> tuple[int, ...]:
     """The objects its test seeds name: those training never named (all 12 when it named all)."""
-    seen = train_objects(variant)
+    seen = training_objects(variant)
     return tuple(i for i in range(N_ITEMS) if i not in seen) or seen
 
 
 def target_object(variant: str, seed: int, split: str) -> int:
     """The object (index into ``OBJECT_SET``) an episode of ``seed`` names."""
-    objects = test_objects(variant) if split == "test" else train_objects(variant)
+    objects = held_out_objects(variant) if split == "test" else training_objects(variant)
     return episode_item(seed, split, objects)
 
 
@@ -59,7 +59,7 @@ class NovelObjectInBox(Task):
     @classmethod
     def has_variant(cls, variant: str) -> bool:
         try:
-            train_objects(variant)
+            training_objects(variant)
         except ValueError:
             return False
         return True

@@ -1,0 +1,142 @@
+"""The multi-table study: a policy trained on one table, run on K composed tables (paper Sec. IV-B).
+
+    run_multi_table_episode(agent, envs, task, seed)   one K-table episode -> MultiTableEpisode
+    run_multi_table(results_dir, data_dir, ...)        the study: train (a Table I cell), evaluate, record
+
+Scene: each table is its own ``Environment`` (its own pybullet world and frame). The target table,
+drawn from the seed, is reset to (task, seed): its scene holds what the instruction names. Every
+other table is reset to the next seeds of the split whose scenes hold no object with the target's
+label (``env.labels``, e.g. "red mug"), so exactly one table holds the named object; the others hold
+look-alikes of other colours and a brown box of their own. Each step the agent sees every table
+once, side by side (``training.multi_table.decide_tables``), and the action runs on the table of
+the union's pick argmax. Reward: the target table's; a step on another table earns nothing and is
+counted (``wrong_table``). The episode ends when the target table's episode is done or after its
+``max_steps`` steps in all.
+
+Record: ``RESULTS/studies/multi-table.json`` (the cell, per-episode rewards, the tables chosen).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import StateError
+from ..io import atomic_write_json
+from ..relevancy.language import parse_instruction
+from ..sim.env import Environment
+from ..sim.rollout import seed_everything
+from ..sim.seeds import split_seeds
+from ..training.agent import load_agent
+from ..training.multi_table import decide_tables
+from .runner import DEFAULT_WORK, git_commit, run_cell
+from .studies import StudyConfig, multi_table_cell
+
+MAX_SEARCH = 50  # seeds tried for a table without the target's label
+
+
+@dataclass
+class MultiTableEpisode:
+    """One K-table episode. target: the table holding the named object. seeds: each table's scene
+    seed. tables: the table each step acted on. place_tables: where each step's unrestricted place
+    argmax fell. reward: the target table's total reward in [0, 1]."""
+
+    task: str
+    seed: int
+    target: int
+    seeds: list[int]
+    tables: list[int] = field(default_factory=list)
+    place_tables: list[int] = field(default_factory=list)
+    reward: float = 0.0
+
+    @property
+    def wrong_table(self) -> int:
+        return sum(t != self.target for t in self.tables)
+
+
+def reset_tables(envs: list[Environment], task: str, seed: int, split: str = "test") -> tuple[int, list[int]]:
+    """Reset every table (see the module docstring); returns (target table, scene seed per table)."""
+    target = int(np.random.default_rng([seed, len(envs)]).integers(len(envs)))
+    envs[target].reset(task, seed, split)
+    label = envs[target].labels[envs[target].task.goals[0].objects[0]]
+    seeds, candidate = [], seed
+    for k, env in enumerate(envs):
+        if k == target:
+            seeds.append(seed)
+            continue
+        for _ in range(MAX_SEARCH):
+            candidate += 2  # the split's next seed
+            env.reset(task, candidate, split)
+            if label not in env.labels.values():
+                break
+        else:
+            raise StateError(f"no {split} seed of the {MAX_SEARCH} after {seed} gives a {task} scene without a "
+                             f"{label}; use another seed")
+        seeds.append(candidate)
+    return target, seeds
+
+
+def run_multi_table_episode(agent, envs: list[Environment], task: str, seed: int, split: str = "test",
+                            on_step=None) -> MultiTableEpisode:
+    """One episode on ``len(envs)`` tables. on_step(decision): called after each decision (replays)."""
+    seed_everything(seed)
+    target, seeds = reset_tables(envs, task, seed, split)
+    episode = MultiTableEpisode(task, seed, target, seeds)
+    goal_env = envs[target]
+    for _ in range(goal_env.task.max_steps):
+        if goal_env.done:
+            break
+        goals = parse_instruction(goal_env.task.instruction, task)
+        decision = decide_tables(agent, [env.render() for env in envs], goals.pick, goals.place)
+        episode.tables.append(decision.table)
+        episode.place_tables.append(decision.place_union_table)
+        if on_step is not None:
+            on_step(decision)
+        chosen = envs[decision.table]
+        if not chosen.done:  # a table whose own episode ended takes no more actions
+            chosen.step(decision.action)
+    episode.reward = float(goal_env.task.total_reward)
+    return episode
+
+
+def multi_table_record_path(results_dir: str | Path) -> Path:
+    return Path(results_dir) / "studies" / "multi-table.json"
+
+
+def run_multi_table(results_dir: str | Path, data_dir: str | Path, work_dir: str | Path = DEFAULT_WORK,
+                    config: StudyConfig = StudyConfig(), progress: bool = False) -> dict:
+    """Train (or reuse) the single-table cell, run ``config.multi_table_episodes`` test episodes on
+    ``config.tables`` tables, and write the record; returns it."""
+    cell = multi_table_cell()
+    single = run_cell(cell, results_dir, data_dir, work_dir=work_dir, progress=progress)
+    agent = load_agent(Path(work_dir) / cell.name / "model.ckpt")
+    task = cell.eval_tasks[0]
+    envs = [Environment() for _ in range(config.tables)]
+    try:
+        episodes = []
+        for seed in split_seeds("test", config.multi_table_episodes):
+            episodes.append(run_multi_table_episode(agent, envs, task, seed))
+            if progress:
+                e = episodes[-1]
+                print(f"multi-table seed {seed}: target table {e.target}, acted on {e.tables}, reward {e.reward:.2f}")
+    finally:
+        for env in envs:
+            env.close()
+    record = {"cell": cell.name, "task": task, "tables": config.tables, "commit": git_commit(), "single_table_score": single["scores"][task],
+              "score": 100.0 * float(np.mean([e.reward for e in episodes])),
+              "right_table_steps": sum(len(e.tables) - e.wrong_table for e in episodes),
+              "steps": sum(len(e.tables) for e in episodes),
+              "episodes": [{**asdict(e), "wrong_table": e.wrong_table} for e in episodes]}
+    atomic_write_json(multi_table_record_path(results_dir), record)
+    return record
+
+
+def load_multi_table(results_dir: str | Path) -> dict | None:
+    path = multi_table_record_path(results_dir)
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+__all__ = ["MultiTableEpisode", "load_multi_table", "multi_table_record_path", "reset_tables", "run_multi_table",
+           "run_multi_table_episode"]

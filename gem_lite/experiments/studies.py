@@ -1,0 +1,130 @@
+"""The generalisation studies of paper Sec. IV-C (Fig. 7) as benchmark cells, and their curves.
+
+    study_cells("spatial" | "objects" | "multi-table")   the cells of one study, in run order
+    spatial_curve(records), object_curve(records)        score against training poses / objects
+
+| study | testbed | point | cell (one model trained, then evaluated) |
+|---|---|---|---|
+| spatial | ``spatial-mug-in-box-{axis}-n{n}-s{s}`` | n = 12, 6, 3, 1 training poses per axis | n x ``demos_per_pose`` demos; ``episodes`` test seeds over all 12 poses |
+| objects | ``novel-object-in-box-n{n}-s{s}`` | n = 12, 9, 6, 3 training objects | n x ``demos_per_object`` demos; test seeds name the 12 - n others |
+| multi-table | two composed tables | - | Table I's GEM cell on pick-object-part-in-box (one table), then ``multi_table`` episodes |
+
+Models: GEM, Transporter-Lan and the CLIPort-style model. The paper's baseline in Fig. 7 is
+OpenVLA fine-tuned on the same demonstrations; a 7 B-parameter model with its pretraining data is
+out of reach of an offline CPU kit, so the kit's curves compare GEM with the Table I baselines.
+
+A spatial cell is scored separately on the test episodes whose pose training saw and on the others
+(``spatial_mug_in_box.pose_index``, ``seen_poses``): with 12 training poses every pose is seen, with
+one pose 11 of 12 are unseen. An object cell's score is on unseen objects only (all 12 seen at n = 12).
+Subset seeds: each seed is one draw of which poses / objects training sees (``sim.tasks.study``);
+the curves average the cells of every subset seed run.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import ConfigBase
+from ..errors import InputError
+from ..sim.tasks.novel_object_in_box import N_TRAIN_POINTS
+from ..sim.tasks.spatial_mug_in_box import AXES, pose_index, seen_poses
+from ..sim.tasks.study import STUDY_POINTS
+from .cells import Cell, task_variants
+
+STUDIES = ("spatial", "objects", "multi-table")
+STUDY_MODELS = ("gem", "transporter-lan", "cliport")
+SPATIAL, OBJECTS = "spatial-mug-in-box", "novel-object-in-box"
+MULTI_TABLE_TASK = "pick-object-part-in-box"
+
+
+@dataclass(frozen=True)
+class StudyConfig(ConfigBase):
+    """Budgets of the studies. subset_seeds: draws of the training subset per point.
+    demos_per_pose / demos_per_object: demonstrations per training item. episodes: test episodes
+    per cell (24 = every spatial pose twice). multi_table_episodes: two-table test episodes."""
+
+    models: tuple[str, ...] = STUDY_MODELS
+    subset_seeds: tuple[int, ...] = (0,)
+    demos_per_pose: int = 1
+    demos_per_object: int = 2
+    episodes: int = 24
+    steps: int = Cell.steps
+    multi_table_episodes: int = 20
+    tables: int = 2
+
+
+def spatial_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
+    """One cell per (model, axis, training poses, subset seed); the fewest poses first within a
+    model (the points where the models differ most)."""
+    return [Cell((task,), (task,), model, n * config.demos_per_pose, steps=config.steps, episodes=config.episodes)
+            for model in config.models for axis in AXES for s in config.subset_seeds
+            for n in sorted(STUDY_POINTS) for task in [f"{SPATIAL}-{axis}-n{n}-s{s}"]]
+
+
+def object_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
+    """One cell per (model, training objects, subset seed), the fewest objects first."""
+    return [Cell((task,), (task,), model, n * config.demos_per_object, steps=config.steps, episodes=config.episodes)
+            for model in config.models for s in config.subset_seeds for n in sorted(N_TRAIN_POINTS)
+            for task in [f"{OBJECTS}-n{n}-s{s}"]]
+
+
+def multi_table_cell() -> Cell:
+    """The single-table model the multi-table study runs on two tables: Table I's GEM cell on
+    pick-object-part-in-box at 10 demos (shared with Table I, so measured once)."""
+    train, evals = task_variants()[MULTI_TABLE_TASK]
+    return Cell((train,), evals, "gem", 10)
+
+
+def study_cells(study: str, config: StudyConfig = StudyConfig()) -> list[Cell]:
+    if study == "spatial":
+        return spatial_cells(config)
+    if study == "objects":
+        return object_cells(config)
+    if study == "multi-table":
+        return [multi_table_cell()]
+    raise InputError(f"unknown study {study!r}; valid: {', '.join(STUDIES)}")
+
+
+def _records_of(records: dict[str, dict], cells: list[Cell]) -> list[tuple[Cell, dict]]:
+    """(cell, record) for the cells whose record exists with exactly these settings."""
+    return [(c, records[c.name]) for c in cells
+            if c.name in records and records[c.name]["cell"] == json.loads(json.dumps(c.to_dict()))]
+
+
+def _mean(rewards: list[float]) -> float | None:
+    return 100.0 * float(np.mean(rewards)) if rewards else None
+
+
+def spatial_curve(records: dict[str, dict], config: StudyConfig = StudyConfig()) -> list[dict]:
+    """One row per (model, axis, training poses) with a record: the score on the test episodes of
+    seen poses and of unseen poses (None where there are none), pooled over subset seeds."""
+    rows: dict[tuple, dict] = {}
+    for cell, record in _records_of(records, spatial_cells(config)):
+        variant = cell.train_tasks[0][len(SPATIAL) + 1:]
+        axis, n = variant.split("-")[0], int(variant.split("-")[1][1:])
+        row = rows.setdefault((cell.model, axis, n), {"model": cell.model, "axis": axis, "poses": n,
+                                                      "seen": [], "unseen": [], "cells": 0})
+        row["cells"] += 1
+        seen = set(seen_poses(variant))
+        for ep in record["episodes"]:
+            row["seen" if pose_index(variant, ep["seed"], "test") in seen else "unseen"].append(ep["reward"])
+    return [{**r, "episodes": (len(r["seen"]), len(r["unseen"])), "seen": _mean(r["seen"]),
+             "unseen": _mean(r["unseen"])} for r in rows.values()]
+
+
+def object_curve(records: dict[str, dict], config: StudyConfig = StudyConfig()) -> list[dict]:
+    """One row per (model, training objects) with a record: the score on its test objects."""
+    rows: dict[tuple, dict] = {}
+    for cell, record in _records_of(records, object_cells(config)):
+        n = int(cell.train_tasks[0][len(OBJECTS) + 1:].split("-")[0][1:])
+        row = rows.setdefault((cell.model, n), {"model": cell.model, "objects": n, "rewards": [], "cells": 0})
+        row["cells"] += 1
+        row["rewards"] += [ep["reward"] for ep in record["episodes"]]
+    return [{"model": r["model"], "objects": r["objects"], "cells": r["cells"], "episodes": len(r["rewards"]),
+             "score": _mean(r["rewards"])} for r in rows.values()]
+
+
+__all__ = ["STUDIES", "StudyConfig", "multi_table_cell", "object_cells", "object_curve", "spatial_cells",
+           "spatial_curve", "study_cells"]
