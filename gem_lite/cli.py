@@ -7,6 +7,7 @@
     gem-lite train --task T [--task T2 ...] --demos N --data DIR --out CKPT [--model M] [--ablation A] [--views V] [--steps S]
     gem-lite evaluate --ckpt CKPT --task T --split S --episodes N [--first-seed K] [--json FILE] [--html FILE]
     gem-lite benchmark --table 1|3|5 [--workers N] [--engine local|submitit] [--only-priority K] [--dry-run]
+    gem-lite benchmark --study spatial|objects|multi-table [--workers N] [--dry-run]
     gem-lite benchmark --report
     gem-lite quickstart
     gem-lite relevancy ...       gem-lite clip-pretrain ...
@@ -143,21 +144,30 @@ def cmd_evaluate(args) -> None:
 def cmd_benchmark(args) -> None:
     from .experiments import pool
     from .experiments.cells import priorities, table_cells
+    from .experiments.multi_table import run_multi_table
     from .experiments.report import estimate_cpu_s, load_records, record_of, write_report
+    from .experiments.studies import study_cells
 
     if args.report:
         print(f"wrote {write_report(args.results)}")
         return
-    if args.table is None:
-        raise InputError("give --table 1, 3 or 5 (the cells to run), or --report (the page from the records)")
-    cells = table_cells(args.table, args.only_priority)
+    if (args.table is None) == (args.study is None):
+        raise InputError("give --table 1, 3 or 5 or --study spatial, objects or multi-table (the cells to run), "
+                         "or --report (the page from the records)")
+    cells = table_cells(args.table, args.only_priority) if args.study is None else study_cells(args.study)
+    what = f"Table {args.table}" if args.study is None else f"the {args.study} study"
     if args.dry_run:
         records = load_records(args.results)
         best = priorities()
         for cell in cells:
             cost = "done" if record_of(records, cell) else f"~{estimate_cpu_s(cell, list(records.values())) / 3600:.1f} CPU h"
-            print(f"P{best[cell]} {cell.name} ({cost}): {' '.join(cell.eval_tasks)}")
-        print(f"{len(cells)} cells of Table {args.table}")
+            print(f"P{best.get(cell, '-')} {cell.name} ({cost}): {' '.join(cell.eval_tasks)}")
+        print(f"{len(cells)} cells of {what}")
+        return
+    if args.study == "multi-table":  # one cell, then episodes on composed tables (experiments.multi_table)
+        record = run_multi_table(args.results, args.data, args.work, progress=True)
+        print(f"multi-table score {record['score']:.1f} (one table {record['single_table_score']:.1f}); "
+              f"gem-lite benchmark --report writes {args.results}/README.md")
         return
     if args.engine == "local":
         records = pool.run_local(cells, args.results, args.data, args.jobs, args.workers, args.work, progress=True)
@@ -283,9 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .experiments.cells import TABLES
     from .experiments.pool import ENGINES
+    from .experiments.studies import STUDIES
 
-    p = sub.add_parser("benchmark", help="run the paper's Tables I, III, V as cells, or write the results page")
+    p = sub.add_parser("benchmark", help="run the paper's Tables I, III, V or a Sec. IV-C study as cells, or write "
+                                         "the results page")
     p.add_argument("--table", type=int, choices=TABLES, help="the table whose cells to run")
+    p.add_argument("--study", choices=STUDIES, help="a generalisation study of Sec. IV-C to run instead (Fig. 7)")
     p.add_argument("--only-priority", type=int, default=None, metavar="K", help="only cells of priority <= K (1-7)")
     p.add_argument("--workers", type=int, default=1, help="evaluation worker processes per cell (one core each)")
     p.add_argument("--jobs", type=int, default=1, help="cells at a time (--engine local)")

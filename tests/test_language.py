@@ -24,7 +24,19 @@ CASES = [  # instruction, task, pick phrase, place phrase
      "front left tip to front right tip"),
     ("pick the red mug by its handle and place it in the brown box", "pick-object-part-in-box", "red mug",
      "brown box"),
+    ("pick the letter E shape and place it into the brown box", "novel-object-in-box", "letter e shape", "brown box"),
+    ("pick the ring and place it into the brown box", "novel-object-in-box", "ring", "brown box"),
 ]
+SHARED_FORMS = [  # templates that repeat an earlier form: read as the earlier task unless the task is named
+    ("pick the red mug by its handle and place it in the brown box", "spatial-mug-in-box-rotations-n6-s0",
+     "red mug", "brown box"),
+]
+
+
+@pytest.mark.parametrize("text,task,pick,place", SHARED_FORMS)
+def test_a_shared_form_parses_for_its_named_task(text, task, pick, place):
+    goals = parse_instruction(text, task=task)
+    assert (goals.pick, goals.place) == (pick, place) and task.startswith(goals.task)
 
 
 @pytest.mark.parametrize("text,task,pick,place", CASES)
@@ -35,7 +47,8 @@ def test_every_template_parses(text, task, pick, place):
 
 
 def test_every_template_has_a_test_row():
-    assert {t.task for t in TEMPLATES} == {c[1] for c in CASES}
+    shared = {next(t.task for t in TEMPLATES if c[1].startswith(t.task + "-")) for c in SHARED_FORMS}
+    assert {t.task for t in TEMPLATES} == {c[1] for c in CASES} | shared
 
 
 def test_the_templates_are_the_tasks_own():

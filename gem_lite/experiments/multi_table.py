@@ -1,6 +1,7 @@
 """The multi-table study: a policy trained on one table, run on K composed tables (paper Sec. IV-B).
 
     run_multi_table_episode(agent, envs, task, seed)   one K-table episode -> MultiTableEpisode
+    multi_table_replay(agent, task, seed)              the same, recorded as one meshcat page
     run_multi_table(results_dir, data_dir, ...)        the study: train (a Table I cell), evaluate, record
 
 Scene: each table is its own ``Environment`` (its own pybullet world and frame). The target table,
@@ -31,6 +32,7 @@ from ..sim.rollout import seed_everything
 from ..sim.seeds import split_seeds
 from ..training.agent import load_agent
 from ..training.multi_table import decide_tables
+from ..viz.recorder import MeshcatRecorder, combined_html
 from .runner import DEFAULT_WORK, git_commit, run_cell
 from .studies import StudyConfig, multi_table_cell
 
@@ -79,26 +81,62 @@ def reset_tables(envs: list[Environment], task: str, seed: int, split: str = "te
 
 
 def run_multi_table_episode(agent, envs: list[Environment], task: str, seed: int, split: str = "test",
-                            on_step=None) -> MultiTableEpisode:
-    """One episode on ``len(envs)`` tables. on_step(decision): called after each decision (replays)."""
+                            on_reset=None, on_step=None) -> MultiTableEpisode:
+    """One episode on ``len(envs)`` tables. Hooks (replays): on_reset(), once the tables are built;
+    on_step(decision, observations) after each decision, before the action runs."""
     seed_everything(seed)
     target, seeds = reset_tables(envs, task, seed, split)
+    if on_reset is not None:
+        on_reset()
     episode = MultiTableEpisode(task, seed, target, seeds)
     goal_env = envs[target]
     for _ in range(goal_env.task.max_steps):
         if goal_env.done:
             break
         goals = parse_instruction(goal_env.task.instruction, task)
-        decision = decide_tables(agent, [env.render() for env in envs], goals.pick, goals.place)
+        observations = [env.render() for env in envs]
+        decision = decide_tables(agent, observations, goals.pick, goals.place)
         episode.tables.append(decision.table)
         episode.place_tables.append(decision.place_union_table)
         if on_step is not None:
-            on_step(decision)
+            on_step(decision, observations)
         chosen = envs[decision.table]
         if not chosen.done:  # a table whose own episode ended takes no more actions
             chosen.step(decision.action)
     episode.reward = float(goal_env.task.total_reward)
     return episode
+
+
+TABLE_SPACING = 1.2  # m between the tables of a replay page (along world y): a view offset only
+
+
+def multi_table_replay(agent, task: str, seed: int, n_tables: int = 2, split: str = "test"):
+    """One K-table episode recorded as one meshcat page, table k shifted by k x ``TABLE_SPACING``
+    along y. Returns (page, episode, [(decision, observations) per step])."""
+    envs = [Environment() for _ in range(n_tables)]
+    steps, recorders = [], []
+
+    def attach():
+        fps = envs[0].config.hz / envs[0].config.frame_every  # real time
+        recorders.extend(MeshcatRecorder(env.client, fps, root=f"table{k}") for k, env in enumerate(envs))
+        capture()
+        for env in envs:  # a step on any table moves the clock of all: one frame of every table
+            env.frame_callbacks.append(capture)
+
+    def capture(*_):
+        for recorder in recorders:
+            recorder.capture()
+
+    try:
+        episode = run_multi_table_episode(agent, envs, task, seed, split, on_reset=attach,
+                                          on_step=lambda d, obs: steps.append((d, obs)))
+        capture()
+        page = combined_html(recorders, [(0.0, k * TABLE_SPACING, 0.0) for k in range(n_tables)],
+                             title=f"gem_lite multi-table replay: {task} seed {seed}, {n_tables} tables")
+    finally:
+        for env in envs:
+            env.close()
+    return page, episode, steps
 
 
 def multi_table_record_path(results_dir: str | Path) -> Path:
@@ -138,5 +176,5 @@ def load_multi_table(results_dir: str | Path) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-__all__ = ["MultiTableEpisode", "load_multi_table", "multi_table_record_path", "reset_tables", "run_multi_table",
-           "run_multi_table_episode"]
+__all__ = ["MultiTableEpisode", "load_multi_table", "multi_table_record_path", "multi_table_replay", "reset_tables",
+           "run_multi_table", "run_multi_table_episode"]

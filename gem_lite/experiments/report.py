@@ -1,6 +1,7 @@
 """The results page: ``RESULTS/README.md`` and one figure per table, from the cell records alone.
 
-    write_report(results_dir)   reads RESULTS/cells/*.json, writes README.md and table{1,3,5}.png
+    write_report(results_dir)   reads RESULTS/cells/*.json (and studies/*.json), writes README.md,
+                                table{1,3,5}.png and the generalisation curves study_{spatial,objects}.png
 
 Nothing but the records goes in (no clock, no machine state), so the page is reproducible byte
 for byte from the committed records. Score = 100 x mean episode reward over a variant's test
@@ -18,6 +19,8 @@ import numpy as np
 from ..io import atomic_write_bytes
 from .paper import TABLE_V
 from .cells import MODEL_NAMES, TABLES, Cell, Entry, table_cells, table_entries
+from .multi_table import load_multi_table
+from .studies import STUDY_MODELS, StudyConfig, object_curve, spatial_curve, study_cells
 
 BOOTSTRAP = 2000
 TITLES = {1: "Table I: CLIPort benchmark tasks", 3: "Table III: ablations on stack-block-pyramid-seq",
@@ -34,7 +37,7 @@ PRIOR_OBS_CPU_S = {"gem": 1.0, "transporter-lan": 0.0, "cliport": 0.3}  # releva
 PRIOR_STEP_CPU_S = {"gem": 1.8, "transporter-lan": 0.85, "cliport": 0.95}
 STEP_BUDGET = {"put-block-in-bowl": 3, "stack-block-pyramid-seq": 12, "towers-of-hanoi-seq": 14,
                "packing-boxes-pairs": 20, "assembling-kits-seq": 5, "packing-shapes": 1, "separating-piles": 20,
-               "align-rope": 20, "pick-object-part-in-box": 2}
+               "align-rope": 20, "pick-object-part-in-box": 2, "spatial-mug-in-box": 2, "novel-object-in-box": 2}
 
 
 def load_records(results_dir: str | Path) -> dict[str, dict]:
@@ -106,8 +109,6 @@ def figure(table: int, records: dict[str, dict], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import io
-
     import matplotlib.pyplot as plt
 
     data = [r for r in rows(table, records) if r["entry"].demos == 10]
@@ -123,9 +124,18 @@ def figure(table: int, records: dict[str, dict], path: Path) -> None:
     ax.set_xlabel("score (100 x mean reward)")
     ax.set_title(f"{TITLES[table]}, 10 demos (paper: {data[0]['entry'].paper_demos if data else 10})", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
+    save_figure(fig, path)
+
+
+def save_figure(fig, path: Path) -> None:
+    """Write ``fig`` as a PNG atomically, without a version stamp (the page is byte-reproducible)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=72, metadata={"Software": None})  # no version stamp
+    fig.savefig(buffer, format="png", dpi=72, metadata={"Software": None})
     plt.close(fig)
     atomic_write_bytes(path, buffer.getvalue())
 
@@ -198,7 +208,93 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
     return lines
 
 
-def report_markdown(records: dict[str, dict]) -> str:
+STUDY_COLORS = {"gem": "tab:orange", "transporter-lan": "tab:blue", "cliport": "tab:green"}
+
+
+def spatial_figure(records: dict[str, dict], path: Path, config: StudyConfig | None = StudyConfig()) -> None:
+    """Fig. 7's spatial panels: score against training poses (12 -> 1), per model, on the unseen
+    poses (solid) and the seen ones (dashed), one panel per axis. config: as ``spatial_curve``."""
+    from matplotlib.figure import Figure  # no pyplot: a notebook's backend is left alone
+
+    curve = spatial_curve(records, config)
+    fig = Figure(figsize=(8, 3))
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, axis in zip(axes, ("translations", "rotations")):
+        for model in STUDY_MODELS:
+            mine = sorted((r for r in curve if r["model"] == model and r["axis"] == axis), key=lambda r: -r["poses"])
+            for which, style in (("unseen", "-o"), ("seen", "--s")):
+                points = [(r["poses"], r[which]) for r in mine if r[which] is not None]
+                if points:
+                    ax.plot(*zip(*points), style, color=STUDY_COLORS[model], ms=4,
+                            label=f"{MODEL_NAMES[model]}, {which} poses")
+        ax.set_xscale("log", base=2)
+        ax.set_xticks([12, 6, 3, 1], ["12", "6", "3", "1"])
+        ax.set_xlim(14, 0.8)  # fewer training poses to the right, as in the paper
+        ax.set_ylim(-3, 103)
+        ax.set_xlabel("training poses (of 12)")
+        ax.set_title(axis + ("" if curve else " (not run yet)"), fontsize=9)
+    axes[0].set_ylabel("score (100 x mean reward)")
+    drawn = [ax for ax in axes if ax.get_legend_handles_labels()[0]]
+    if drawn:
+        drawn[-1].legend(fontsize=6, loc="lower left")
+    save_figure(fig, path)
+
+
+def objects_figure(records: dict[str, dict], path: Path, config: StudyConfig | None = StudyConfig()) -> None:
+    """Fig. 7's novel-object panel: score on the objects training never named against n_train.
+    config: as ``object_curve``."""
+    from matplotlib.figure import Figure
+
+    curve = object_curve(records, config)
+    fig = Figure(figsize=(4.5, 3))
+    ax = fig.subplots()
+    for model in STUDY_MODELS:
+        points = sorted(((r["objects"], r["score"]) for r in curve if r["model"] == model), reverse=True)
+        if points:
+            ax.plot(*zip(*points), "-o", color=STUDY_COLORS[model], ms=4, label=MODEL_NAMES[model])
+    ax.set_xticks([12, 9, 6, 3])
+    ax.set_xlim(12.5, 2.5)
+    ax.set_ylim(-3, 103)
+    ax.set_xlabel("training objects n_train (of 12)")
+    ax.set_ylabel("score on the other objects")
+    ax.set_title("novel objects" + ("" if curve else " (not run yet)"), fontsize=9)
+    if curve:
+        ax.legend(fontsize=7, loc="lower left")
+    save_figure(fig, path)
+
+
+def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
+    done = list(records.values())
+    lines = ["", "## Generalisation studies (paper Sec. IV-C, Fig. 7)", "",
+             "Run with `gem-lite benchmark --study spatial|objects|multi-table` (cells in "
+             "`gem_lite/experiments/studies.py`). The paper's baseline there is OpenVLA, out of reach offline; "
+             "the kit compares GEM with its Table I baselines.", "",
+             "![spatial](study_spatial.png)", "", "| model | axis | training poses | seen poses | unseen poses | "
+             "episodes (seen / unseen) |", "|---|---|---|---|---|---|"]
+    for r in sorted(spatial_curve(records), key=lambda r: (r["model"], r["axis"], -r["poses"])):
+        lines.append(f"| {MODEL_NAMES[r['model']]} | {r['axis']} | {r['poses']} | {_fmt(r['seen'])} | "
+                     f"{_fmt(r['unseen'])} | {r['episodes'][0]} / {r['episodes'][1]} |")
+    lines += ["", "![objects](study_objects.png)", "", "| model | training objects | score on the others | episodes |",
+              "|---|---|---|---|"]
+    for r in sorted(object_curve(records), key=lambda r: (r["model"], -r["objects"])):
+        lines.append(f"| {MODEL_NAMES[r['model']]} | {r['objects']} | {_fmt(r['score'])} | {r['episodes']} |")
+    if multi is None:
+        lines += ["", "Multi-table: not run yet."]
+    else:
+        lines += ["", f"Multi-table ({multi['tables']} tables, trained on one, {multi['task']}): score "
+                  f"{multi['score']:.1f} over {len(multi['episodes'])} episodes (one table: "
+                  f"{multi['single_table_score']:.1f}); {multi['right_table_steps']} of {multi['steps']} steps acted "
+                  "on the table holding the named object."]
+    lines += ["", "| study | cells | run | left | CPU h left (est.) |", "|---|---|---|---|---|"]
+    for study in ("spatial", "objects", "multi-table"):
+        cells = study_cells(study)
+        left = [c for c in cells if record_of(records, c) is None]
+        lines.append(f"| {study} | {len(cells)} | {len(cells) - len(left)} | {len(left)} | "
+                     f"{sum(estimate_cpu_s(c, done) for c in left) / 3600:.1f} |")
+    return lines
+
+
+def report_markdown(records: dict[str, dict], multi: dict | None = None) -> str:
     commits = sorted({r["commit"] for r in records.values()})
     lines = ["# Results: the paper's tables as measured by the kit", "",
              "Generated by `gem-lite benchmark --report` from the records in `cells/` (one JSON per cell, "
@@ -217,6 +313,7 @@ def report_markdown(records: dict[str, dict]) -> str:
                       f"the paper's CLIPort with fewer views (seen / unseen, 100 demos): {other}."]
         lines += table_markdown(table, records)
     lines += budget_markdown(records)
+    lines += study_markdown(records, multi)
     return "\n".join(lines) + "\n"
 
 
@@ -226,7 +323,9 @@ def write_report(results_dir: str | Path) -> Path:
     records = load_records(results_dir)
     for table in TABLES:
         figure(table, records, results_dir / f"table{table}.png")
-    return atomic_write_bytes(results_dir / "README.md", report_markdown(records).encode())
+    spatial_figure(records, results_dir / "study_spatial.png")
+    objects_figure(records, results_dir / "study_objects.png")
+    return atomic_write_bytes(results_dir / "README.md", report_markdown(records, load_multi_table(results_dir)).encode())
 
 
 __all__ = ["estimate_cpu_s", "load_records", "record_of", "report_markdown", "score_interval", "write_report"]

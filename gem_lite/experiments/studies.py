@@ -43,7 +43,8 @@ MULTI_TABLE_TASK = "pick-object-part-in-box"
 class StudyConfig(ConfigBase):
     """Budgets of the studies. subset_seeds: draws of the training subset per point.
     demos_per_pose / demos_per_object: demonstrations per training item. episodes: test episodes
-    per cell (24 = every spatial pose twice). multi_table_episodes: two-table test episodes."""
+    per cell (24 = every spatial pose twice). steps, val_demos: ``Cell``'s. multi_table_episodes:
+    two-table test episodes on ``tables`` tables."""
 
     models: tuple[str, ...] = STUDY_MODELS
     subset_seeds: tuple[int, ...] = (0,)
@@ -51,6 +52,7 @@ class StudyConfig(ConfigBase):
     demos_per_object: int = 2
     episodes: int = 24
     steps: int = Cell.steps
+    val_demos: int = Cell.val_demos
     multi_table_episodes: int = 20
     tables: int = 2
 
@@ -58,14 +60,16 @@ class StudyConfig(ConfigBase):
 def spatial_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
     """One cell per (model, axis, training poses, subset seed); the fewest poses first within a
     model (the points where the models differ most)."""
-    return [Cell((task,), (task,), model, n * config.demos_per_pose, steps=config.steps, episodes=config.episodes)
+    return [Cell((task,), (task,), model, n * config.demos_per_pose, steps=config.steps, episodes=config.episodes,
+                 val_demos=config.val_demos)
             for model in config.models for axis in AXES for s in config.subset_seeds
             for n in sorted(STUDY_POINTS) for task in [f"{SPATIAL}-{axis}-n{n}-s{s}"]]
 
 
 def object_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
     """One cell per (model, training objects, subset seed), the fewest objects first."""
-    return [Cell((task,), (task,), model, n * config.demos_per_object, steps=config.steps, episodes=config.episodes)
+    return [Cell((task,), (task,), model, n * config.demos_per_object, steps=config.steps, episodes=config.episodes,
+                 val_demos=config.val_demos)
             for model in config.models for s in config.subset_seeds for n in sorted(N_TRAIN_POINTS)
             for task in [f"{OBJECTS}-n{n}-s{s}"]]
 
@@ -87,8 +91,13 @@ def study_cells(study: str, config: StudyConfig = StudyConfig()) -> list[Cell]:
     raise InputError(f"unknown study {study!r}; valid: {', '.join(STUDIES)}")
 
 
-def _records_of(records: dict[str, dict], cells: list[Cell]) -> list[tuple[Cell, dict]]:
-    """(cell, record) for the cells whose record exists with exactly these settings."""
+def _records_of(records: dict[str, dict], cells: list[Cell] | None, testbed: str) -> list[tuple[Cell, dict]]:
+    """(cell, record) for the ``cells`` whose record exists with exactly these settings; cells None:
+    every record of ``testbed`` (a study run at other budgets, e.g. a notebook's)."""
+    if cells is None:
+        cells = [Cell(**{**r["cell"], "train_tasks": tuple(r["cell"]["train_tasks"]),
+                         "eval_tasks": tuple(r["cell"]["eval_tasks"])})
+                 for r in records.values() if r["cell"]["train_tasks"][0].startswith(testbed + "-")]
     return [(c, records[c.name]) for c in cells
             if c.name in records and records[c.name]["cell"] == json.loads(json.dumps(c.to_dict()))]
 
@@ -97,11 +106,12 @@ def _mean(rewards: list[float]) -> float | None:
     return 100.0 * float(np.mean(rewards)) if rewards else None
 
 
-def spatial_curve(records: dict[str, dict], config: StudyConfig = StudyConfig()) -> list[dict]:
+def spatial_curve(records: dict[str, dict], config: StudyConfig | None = StudyConfig()) -> list[dict]:
     """One row per (model, axis, training poses) with a record: the score on the test episodes of
-    seen poses and of unseen poses (None where there are none), pooled over subset seeds."""
+    seen poses and of unseen poses (None where there are none), pooled over subset seeds.
+    config: the study's cells to read (None: every spatial-mug-in-box record)."""
     rows: dict[tuple, dict] = {}
-    for cell, record in _records_of(records, spatial_cells(config)):
+    for cell, record in _records_of(records, None if config is None else spatial_cells(config), SPATIAL):
         variant = cell.train_tasks[0][len(SPATIAL) + 1:]
         axis, n = variant.split("-")[0], int(variant.split("-")[1][1:])
         row = rows.setdefault((cell.model, axis, n), {"model": cell.model, "axis": axis, "poses": n,
@@ -114,10 +124,11 @@ def spatial_curve(records: dict[str, dict], config: StudyConfig = StudyConfig())
              "unseen": _mean(r["unseen"])} for r in rows.values()]
 
 
-def object_curve(records: dict[str, dict], config: StudyConfig = StudyConfig()) -> list[dict]:
-    """One row per (model, training objects) with a record: the score on its test objects."""
+def object_curve(records: dict[str, dict], config: StudyConfig | None = StudyConfig()) -> list[dict]:
+    """One row per (model, training objects) with a record: the score on its test objects.
+    config: the study's cells to read (None: every novel-object-in-box record)."""
     rows: dict[tuple, dict] = {}
-    for cell, record in _records_of(records, object_cells(config)):
+    for cell, record in _records_of(records, None if config is None else object_cells(config), OBJECTS):
         n = int(cell.train_tasks[0][len(OBJECTS) + 1:].split("-")[0][1:])
         row = rows.setdefault((cell.model, n), {"model": cell.model, "objects": n, "rewards": [], "cells": 0})
         row["cells"] += 1

@@ -134,6 +134,16 @@ class MeshcatRecorder:
         Objects and their static shape transforms X_L_S first, then each link node's first pose
         (so the page is correct even before the animation plays), then the animation.
         """
+        cmds, animation = self.scene_commands(repetitions)
+        cmds += camera_commands()
+        if animation.animation.clips:  # nothing moved (or one frame): a still scene, no animation
+            cmds.append(encode_command(animation))
+        return cmds
+
+    def scene_commands(self, repetitions: int = 1) -> tuple[list[bytes], SetAnimation]:
+        """(the objects, their static transforms and first poses, as encoded commands; the
+        animation, not yet encoded): ``commands`` without the camera, so that several recorders
+        can share one page (``combined_html``)."""
         cmds = []
         for rec in self.scene.records:
             path = Path(MESHCAT_ROOT + rec.path)
@@ -150,11 +160,7 @@ class MeshcatRecorder:
             cmds.append(encode_command(SetTransform(_pose_matrix(poses[0, j]), path)))
             if not present[0, j]:
                 cmds.append(encode_command(SetProperty("visible", False, path)))
-        cmds += camera_commands()
-        animation = self._animation(poses, present, repetitions)
-        if animation.animation.clips:  # nothing moved (or one frame): a still scene, no animation
-            cmds.append(encode_command(animation))
-        return cmds
+        return cmds, self._animation(poses, present, repetitions)
 
     def _animation(self, poses: np.ndarray, present: np.ndarray, repetitions: int) -> SetAnimation:
         """One AnimationClip per link node that moves or appears/disappears.
@@ -181,13 +187,42 @@ class MeshcatRecorder:
 
     def to_html(self, title: str = "gem_lite replay", repetitions: int = 1) -> str:
         """The self-contained replay page (viewer JS + scene + animation); needs no network."""
-        encoded = [base64.b64encode(c).decode("ascii") for c in self.commands(repetitions)]
-        return _PAGE.format(title=html_lib.escape(title), viewer_js=_viewer_js(),
-                            commands=json.dumps(encoded))
+        return _page(self.commands(repetitions), title)
 
     def save_html(self, path: str | os.PathLike, **kwargs) -> FsPath:
         """Write ``to_html(**kwargs)`` to ``path`` atomically (temp file + rename); returns the path."""
         return atomic_write_bytes(path, self.to_html(**kwargs).encode("utf-8"))
+
+
+def combined_html(recorders: list["MeshcatRecorder"], offsets, title: str = "gem_lite replay") -> str:
+    """One page of several recorders (distinct ``root`` names, the same captured frames, e.g. K
+    composed tables captured by one callback): recorder k's group is shifted by ``offsets[k]``
+    (x, y, z) world metres, and their animations play as one."""
+    roots = [r.scene.root for r in recorders]
+    if len(set(roots)) != len(roots) or len({r.num_frames for r in recorders}) > 1:
+        raise InputError(f"combined_html needs recorders with distinct roots and equal frame counts; got roots "
+                         f"{roots}, frames {[r.num_frames for r in recorders]}")
+    cmds, clips = [], {}
+    for recorder, offset in zip(recorders, offsets):
+        shift = np.eye(4)
+        shift[:3, 3] = offset
+        cmds.append(encode_command(SetTransform(shift, Path(MESHCAT_ROOT + recorder.scene.root))))
+        scene, animation = recorder.scene_commands()
+        cmds += scene
+        clips.update(animation.animation.clips)
+    middle = np.asarray(CAMERA_TARGET) + np.mean(np.asarray(offsets, float), axis=0)
+    cmds += camera_commands(tuple(middle), distance=len(recorders))  # back off until every table is in view
+    if clips:
+        merged = meshcat.animation.Animation(default_framerate=recorders[0].fps)
+        merged.clips = clips
+        cmds.append(encode_command(SetAnimation(merged, play=True, repetitions=1)))
+    return _page(cmds, title)
+
+
+def _page(commands: list[bytes], title: str) -> str:
+    """The self-contained page of encoded meshcat commands."""
+    encoded = [base64.b64encode(c).decode("ascii") for c in commands]
+    return _PAGE.format(title=html_lib.escape(title), viewer_js=_viewer_js(), commands=json.dumps(encoded))
 
 
 CAMERA_TARGET = (0.5, 0.0, 0.05)
@@ -198,17 +233,18 @@ robot, high enough to see into bowls and boxes. meshcat's default camera sits at
 origin, where the table fills a tenth of the page."""
 
 
-def camera_commands() -> list[bytes]:
-    """meshcat commands that frame the table: the orbit target, then the camera's offset from it.
+def camera_commands(target_xyz=CAMERA_TARGET, distance: float = 1.0) -> list[bytes]:
+    """meshcat commands that frame the table: the orbit target (world metres), then the camera's
+    offset from it (``CAMERA_OFFSET`` times ``distance``).
 
     The camera node ``/Cameras/default/rotated`` is turned so that its y axis is world z (three.js is
     y-up), so a world offset (dx, dy, dz) is (dx, dz, -dy) there.
     """
-    dx, dy, dz = CAMERA_OFFSET
+    dx, dy, dz = distance * np.asarray(CAMERA_OFFSET)
     target = np.eye(4)
-    target[:3, 3] = CAMERA_TARGET
+    target[:3, 3] = target_xyz
     return [encode_command(SetTransform(target, Path(("Cameras", "default")))),
-            encode_command(SetProperty("position", [dx, dz, -dy], Path(("Cameras", "default", "rotated", "<object>"))))]
+            encode_command(SetProperty("position", [float(dx), float(dz), float(-dy)], Path(("Cameras", "default", "rotated", "<object>"))))]
 
 
 def _key_frames(values: np.ndarray) -> np.ndarray:

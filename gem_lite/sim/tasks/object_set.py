@@ -24,9 +24,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import pybullet as p
 
 from .. import shapes
 from ..assets import RING_OUTER, RING_THICKNESS, add_block, add_mug, add_ring
+from ..colors import COLORS, rgba
 from .pick_object_part_in_box import HANDLE, MUG_SPAWN_RADIUS
 from .put_block_in_bowl import BLOCK_RADIUS
 from .task import Part
@@ -60,3 +62,20 @@ OBJECT_SET: tuple[ObjectKind, ...] = (
                           "letter E shape", "letter G shape", "letter R shape")),
 )
 OBJECT_NAMES = tuple(o.name for o in OBJECT_SET)
+
+LINEUP_X, LINEUP_Y = (0.36, 0.5, 0.64), (-0.36, -0.12, 0.12, 0.36)  # m, a 3 x 4 grid over the task bounds
+
+
+def lay_out(env) -> np.ndarray:
+    """A picture of the whole set: remove the task objects of ``env``'s current scene and put the
+    12 objects on a 3 x 4 grid (object k at cell k of ``LINEUP_X`` x ``LINEUP_Y``, x-major), yaw 0, in the palette's
+    colours but brown. No physics is stepped (they stay where they are put); reset ``env`` before
+    the next episode. Returns the (12, 2) world xy (m) of the objects, in ``OBJECT_SET`` order."""
+    for body in list(env.objects):
+        p.removeBody(body, physicsClientId=env.client)
+    env.objects.clear(), env.movable.clear(), env.labels.clear()
+    colors = [c for c in COLORS if c != "brown"]
+    xy = np.array([(x, y) for x in LINEUP_X for y in LINEUP_Y])
+    for k, (kind, (x, y)) in enumerate(zip(OBJECT_SET, xy)):
+        kind.build(env.client, rgba(colors[k % len(colors)]), (float(x), float(y)), 0.0)
+    return xy

@@ -4,6 +4,7 @@
     relevancy   notebooks 02-03: patch grid, maps, point cloud, hit rates, crops, sweeps, one scene scored
     models      notebook 04: kernel stacks, action maps (the one drawer), argmax tracks, equivariance errors
     training    notebooks 05-07: labels, augmentation, learning curves, decisions, scores
+    generalisation  notebook 08: the study poses, the object set, the multi-table union and its maps
 
 The conventions every figure follows (top-down origin: world +y up, +x right; extents; marks) are
 stated once, in ``style``.
@@ -17,3 +18,4 @@ from .models import (draw_action_map, draw_pose, plot_action_map, plot_argmax_tr
 from .training import (action_maps_figure, augmentation_figure, draw_labels, draw_sample,
                        language_kernels_figure, learning_curve_figure, loss_figure, relevancy_figure,
                        sample_efficiency_figure, scores_figure, show_map, to_png)
+from .generalisation import multi_table_figure, plot_object_set, plot_study_poses
