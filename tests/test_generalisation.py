@@ -12,6 +12,7 @@ import torch
 from gem_lite.clip import tiny_clip
 from gem_lite.clip.backends import load_backend
 from gem_lite.errors import InputError
+from gem_lite.experiments.report import write_report
 from gem_lite.experiments.studies import object_curve, spatial_cells, spatial_curve, study_cells
 from gem_lite.perception.geometry import DEFAULT_GRID, quat_to_yaw
 from gem_lite.sim import evaluate, make_task
@@ -145,3 +146,58 @@ def test_the_studies_are_cells_and_their_curves_split_seen_from_unseen():
     row = next(r for r in spatial_curve({cell.name: record}) if r["model"] == "gem")
     assert row["seen"] == 100.0 and row["unseen"] == 0.0 and row["episodes"] == (6, 18)
     assert object_curve({cell.name: record}) == []  # a spatial record is no object-study point
+
+
+def test_the_report_draws_the_study_curves_from_the_records(tmp_path):
+    cells = [c for c in spatial_cells() if c.train_tasks[0].endswith(("rotations-n1-s0", "rotations-n12-s0"))]
+    for cell in cells:
+        variant = cell.train_tasks[0][len(SPATIAL) + 1:]
+        seen = set(seen_poses(variant))
+        episodes = [{"task": cell.eval_tasks[0], "seed": 10001 + 2 * i, "steps": 1, "cpu_s": 1.0,
+                     "reward": float(pose_index(variant, 10001 + 2 * i, "test") in seen)} for i in range(24)]
+        record = {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())), "commit": "abc",
+                  "collect": {"cpu_s": 1.0}, "train": {"cpu_s": 60.0}, "eval": {"cpu_s": 24.0}, "episodes": episodes}
+        (tmp_path / "cells").mkdir(exist_ok=True)
+        (tmp_path / "cells" / f"{cell.name}.json").write_text(json.dumps(record))
+    text = write_report(tmp_path).read_text()
+    assert (tmp_path / "study_spatial.png").read_bytes().startswith(b"\x89PNG")
+    assert (tmp_path / "study_objects.png").read_bytes().startswith(b"\x89PNG")
+    assert "| GEM | rotations | 1 | 100.0 | 0.0 | 2 / 22 |" in text  # one pose seen twice, 11 unseen twice
+    assert "| GEM | rotations | 12 | 100.0 | - | 24 / 0 |" in text
+    assert "Multi-table: not run yet." in text and "| spatial | 24 | 6 | 18 |" in text
+
+
+def test_the_other_tables_never_hold_the_named_object():
+    from gem_lite.experiments.multi_table import reset_tables
+    from gem_lite.sim.env import Environment
+
+    envs = [Environment(), Environment()]
+    try:
+        for seed in (10001, 10003):
+            target, seeds = reset_tables(envs, "pick-object-part-in-box-seen-colors", seed)
+            named = envs[target].labels[envs[target].task.goals[0].objects[0]]
+            assert seeds[target] == seed and len(set(seeds)) == 2
+            assert [named in env.labels.values() for env in envs] == [k == target for k in range(2)]
+    finally:
+        for env in envs:
+            env.close()
+
+
+def test_one_replay_page_holds_both_tables_shifted(env):
+    from gem_lite.sim.env import Environment
+    from gem_lite.viz.recorder import MeshcatRecorder, combined_html, decode_commands
+
+    with Environment() as other:
+        env.reset("spatial-mug-in-box-rotations-n12-s0", 10001, "test")
+        other.reset("spatial-mug-in-box-rotations-n12-s0", 10003, "test")
+        recorders = [MeshcatRecorder(e.client, root=f"table{k}") for k, e in enumerate((env, other))]
+        for r in recorders:
+            r.capture()
+        page = combined_html(recorders, [(0, 0, 0), (0, 1.2, 0)])
+    commands = decode_commands(page)
+    shifts = {c["path"]: c["matrix"] for c in commands if c["path"] in ("/meshcat/table0", "/meshcat/table1")}
+    assert np.allclose(np.reshape(shifts["/meshcat/table1"], (4, 4)).T[:3, 3], (0, 1.2, 0))
+    groups = {c["path"].split("/")[2] for c in commands if c["path"].startswith("/meshcat/table")}
+    assert groups == {"table0", "table1"}
+    with pytest.raises(InputError, match="distinct roots"):
+        combined_html([recorders[0], recorders[0]], [(0, 0, 0), (0, 1, 0)])

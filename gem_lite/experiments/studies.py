@@ -29,8 +29,7 @@ import numpy as np
 from ..config import ConfigBase
 from ..errors import InputError
 from ..sim.tasks.novel_object_in_box import N_TRAIN_POINTS
-from ..sim.tasks.spatial_mug_in_box import AXES, pose_index, seen_poses
-from ..sim.tasks.study import STUDY_POINTS
+from ..sim.tasks.spatial_mug_in_box import AXES, POSE_POINTS, pose_index, seen_poses
 from .cells import Cell, task_variants
 
 STUDIES = ("spatial", "objects", "multi-table")
@@ -63,7 +62,7 @@ def spatial_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
     return [Cell((task,), (task,), model, n * config.demos_per_pose, steps=config.steps, episodes=config.episodes,
                  val_demos=config.val_demos)
             for model in config.models for axis in AXES for s in config.subset_seeds
-            for n in sorted(STUDY_POINTS) for task in [f"{SPATIAL}-{axis}-n{n}-s{s}"]]
+            for n in sorted(POSE_POINTS) for task in [f"{SPATIAL}-{axis}-n{n}-s{s}"]]
 
 
 def object_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:

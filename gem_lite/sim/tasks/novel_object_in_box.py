@@ -51,7 +51,7 @@ class NovelObjectInBox(Task):
     """Put the named object of the 12-object set, among three others, into a brown box."""
 
     name = "novel-object-in-box"
-    variants = tuple(f"n{n}-s0" for n in N_TRAIN_POINTS)
+    variants = ("n12-s0", "n3-s0")  # listed examples (all seen, 9 unseen); has_variant reads any N, S
     variant_rule = " (or 'n<N>-s<S>': N training objects of 12, subset seed S)"
     completion = "done placing the object in the box."
     template = template_of(name).form

@@ -24,7 +24,7 @@ from ...perception.instructions import template_of
 from ..assets import add_container, add_mug
 from ..colors import BROWNS, rgba
 from .pick_object_part_in_box import MUG_SPAWN_RADIUS, PickObjectPartInBox
-from .study import N_ITEMS, STUDY_POINTS, episode_item, parse_subset, training_subset
+from .study import N_ITEMS, episode_item, parse_subset, training_subset
 from .task import Target, spawn_footprint
 
 AXES = ("translations", "rotations")
@@ -34,6 +34,8 @@ ROTATION_XY = (0.5, -0.14)  # m
 BOX_XY, BOX_SIZE = (0.5, 0.35), (0.18, 0.18, 0.05)  # m
 SUBSET_SALT = 1204  # this study's subsets are its own (``study.training_subset``)
 MUG_COLOR = "red"
+POSE_POINTS = (12, 6, 3, 1)
+"""The study's numbers of training poses (paper Sec. IV-C)."""
 
 
 def study_poses(axis: str) -> np.ndarray:
@@ -70,7 +72,7 @@ class SpatialMugInBox(PickObjectPartInBox):
     """The red mug at one of 12 poses into a fixed brown box, carried by its handle."""
 
     name = "spatial-mug-in-box"
-    variants = tuple(f"{axis}-n{n}-s0" for axis in AXES for n in STUDY_POINTS)
+    variants = tuple(f"{axis}-n12-s0" for axis in AXES)  # listed examples; has_variant reads any N, S
     variant_rule = " (or '{axis}-n<N>-s<S>': N training poses of 12, subset seed S)"
     template = template_of(name).form
 

@@ -22,8 +22,6 @@ from ..seeds import FIRST_SEED, check_split
 
 N_ITEMS = 12
 """Poses per axis (spatial study) and objects (novel-object study), as in the paper."""
-STUDY_POINTS = (12, 6, 3, 1)
-"""The spatial study's numbers of training poses (paper Sec. IV-C)."""
 _VARIANT = re.compile(r"n(\d+)-s(\d+)")
 
 
