@@ -12,7 +12,8 @@ each angle (no physics step; cameras re-rendered) and the model acts again. Per 
   block 90 deg), within one pick-angle bin;
 - aligned: the pick yaw equals the object's yaw modulo its symmetry, within one bin (the oracle's grasp).
 Round objects (symmetry 0) are skipped: any yaw is right. Prints the fractions, the episodes,
-threads and CPU seconds.
+threads and CPU seconds. (Notebook 07 makes the same check on one mug, ``viz.playground.check_turn``;
+here it runs over many scenes without the widget's figures.)
 """
 from __future__ import annotations
 
@@ -26,18 +27,13 @@ import torch
 
 from gem_lite.perception.geometry import quat_to_yaw, yaw_to_quat
 from gem_lite.sim.env import Environment
+from gem_lite.sim.oracle import grasp_yaw
 from gem_lite.sim.seeds import split_seeds
 from gem_lite.training.agent import load_agent
 
 
-def residual(angle: float, period: float) -> float:
-    """|angle| modulo ``period`` folded to [0, period / 2] (rad)."""
-    r = np.mod(angle, period)
-    return float(min(r, period - r))
-
-
-def pick_of(agent, env, obs, info):
-    """(pick yaw rad, body under the pick pixel) of the agent's action in ``obs``."""
+def pick_of(agent, obs, info):
+    """(pick yaw rad, body under the pick pixel, pick rotation bins) of the agent's action in ``obs``."""
     decision = agent.decide(obs, info["instruction"], info["task"])
     grid = obs.top_down.grid
     u, v = grid.xy_to_pix(*decision.action.pick.position[:2])
@@ -46,7 +42,7 @@ def pick_of(agent, env, obs, info):
 
 def measure(agent, env, task: str, seed: int, split: str, angles: list[float]) -> list[dict]:
     obs, info = env.reset(task, seed, split)
-    yaw0, under, n = pick_of(agent, env, obs, info)
+    yaw0, under, n = pick_of(agent, obs, info)
     bodies, symmetries = list(info["pick_bodies"]), list(info["pick_symmetries"])
     body = under if under in bodies else bodies[0]
     symmetry = symmetries[bodies.index(body)]
@@ -58,10 +54,10 @@ def measure(agent, env, task: str, seed: int, split: str, angles: list[float]) -
     for degrees in angles:
         turn = np.deg2rad(degrees)
         p.resetBasePositionAndOrientation(body, position, yaw_to_quat(object_yaw0 + turn), physicsClientId=env.client)
-        yaw, on, _ = pick_of(agent, env, env.render(), env.info())
+        yaw, on, _ = pick_of(agent, env.render(), env.info())
         rows.append({"seed": seed, "angle": degrees, "on_object": on == body,
-                     "follows": residual(yaw - yaw0 - turn, symmetry) <= bin_width,
-                     "aligned": residual(yaw - (object_yaw0 + turn), symmetry) <= bin_width})
+                     "follows": abs(grasp_yaw(yaw - yaw0 - turn, symmetry)) <= bin_width,
+                     "aligned": abs(grasp_yaw(yaw - (object_yaw0 + turn), symmetry)) <= bin_width})
     return rows
 
 
