@@ -126,6 +126,7 @@ def check_turn(before: Turn, after: Turn) -> TurnCheck:
         raise InputError(f"the two turns turned different objects ({before.body} and {after.body}): "
                          f"compare turns of one object")
     turned = after.object_yaw - before.object_yaw
+    # grasp_yaw(a, s): the angle a reduced modulo s into [-s/2, s/2) (0 for s = 0, a round object)
     rotated = abs(grasp_yaw(turned - np.deg2rad(after.degrees - before.degrees), 2 * np.pi)) < YAW_TOLERANCE
     error = grasp_yaw(after.pick_yaw - before.pick_yaw - turned, after.symmetry)
     followed = rotated and after.on_object and abs(error) <= 2 * np.pi / after.n_bins + 1e-9
