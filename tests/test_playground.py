@@ -3,7 +3,7 @@ the named object, the pick follows a rotated object, an action changes the scene
 reward, and bad input becomes an error message in the app state instead of a traceback. The
 equivariance demo's ``check_turn`` is tested on made-up turns (no training) and on a recorded one.
 
-One few-shot GEM is trained for the module (2 demos, 40 steps); the module costs about 1.5 CPU-minutes.
+One few-shot GEM is trained for the module (2 demos, 40 steps); the module costs about 1.5 minutes on an idle 2-core machine.
 Scene: put-block-in-bowl-seen-colors test seed 10001, "put the blue blocks in a brown bowl",
 with red, green, orange, yellow and pink distractor blocks and a purple distractor bowl.
 """
