@@ -64,7 +64,8 @@ def test_a_training_episode_shows_a_seen_pose(env):
     for seed in (0, 2, 4, 6):
         env.reset(f"{SPATIAL}-{variant}", seed, "train")
         k = pose_index(variant, seed, "train")
-        assert k in seen_poses(variant) and np.allclose(mug_pose(env)[:2], study_poses("translations")[k, :2], atol=1e-3)
+        assert k in seen_poses(variant)
+        assert np.allclose(mug_pose(env)[:2], study_poses("translations")[k, :2], atol=1e-3)
 
 
 def test_bad_study_variants_are_refused_with_the_rule():

@@ -162,7 +162,8 @@ def run_multi_table(results_dir: str | Path, data_dir: str | Path, work_dir: str
     finally:
         for env in envs:
             env.close()
-    record = {"cell": cell.name, "task": task, "tables": config.tables, "commit": git_commit(), "single_table_score": single["scores"][task],
+    record = {"cell": cell.name, "task": task, "tables": config.tables, "commit": git_commit(),
+              "single_table_score": single["scores"][task],
               "score": 100.0 * float(np.mean([e.reward for e in episodes])),
               "right_table_steps": sum(len(e.tables) - e.wrong_table for e in episodes),
               "steps": sum(len(e.tables) for e in episodes),

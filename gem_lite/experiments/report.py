@@ -325,7 +325,8 @@ def write_report(results_dir: str | Path) -> Path:
         figure(table, records, results_dir / f"table{table}.png")
     spatial_figure(records, results_dir / "study_spatial.png")
     objects_figure(records, results_dir / "study_objects.png")
-    return atomic_write_bytes(results_dir / "README.md", report_markdown(records, load_multi_table(results_dir)).encode())
+    page = report_markdown(records, load_multi_table(results_dir))
+    return atomic_write_bytes(results_dir / "README.md", page.encode())
 
 
 __all__ = ["estimate_cpu_s", "load_records", "record_of", "report_markdown", "score_interval", "write_report"]

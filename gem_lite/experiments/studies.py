@@ -3,11 +3,15 @@
     study_cells("spatial" | "objects" | "multi-table")   the cells of one study, in run order
     spatial_curve(records), object_curve(records)        score against training poses / objects
 
-| study | testbed | point | cell (one model trained, then evaluated) |
+| study | testbed | points | demos per cell |
 |---|---|---|---|
-| spatial | ``spatial-mug-in-box-{axis}-n{n}-s{s}`` | n = 12, 6, 3, 1 training poses per axis | n x ``demos_per_pose`` demos; ``episodes`` test seeds over all 12 poses |
-| objects | ``novel-object-in-box-n{n}-s{s}`` | n = 12, 9, 6, 3 training objects | n x ``demos_per_object`` demos; test seeds name the 12 - n others |
-| multi-table | two composed tables | - | Table I's GEM cell on pick-object-part-in-box (one table), then ``multi_table`` episodes |
+| spatial | ``spatial-mug-in-box-{axis}-n{n}-s{s}`` | n = 12, 6, 3, 1 training poses per axis | n x ``demos_per_pose`` |
+| objects | ``novel-object-in-box-n{n}-s{s}`` | n = 12, 9, 6, 3 training objects | n x ``demos_per_object`` |
+| multi-table | two composed tables (``multi_table``) | - | Table I's GEM cell, 10 |
+
+A cell trains one model, then evaluates ``episodes`` test seeds: every spatial pose in turn, or the
+12 - n objects training never named in turn; the multi-table study runs Table I's GEM cell on
+pick-object-part-in-box (one table), then two-table episodes.
 
 Models: GEM, Transporter-Lan and the CLIPort-style model. The paper's baseline in Fig. 7 is
 OpenVLA fine-tuned on the same demonstrations; a 7 B-parameter model with its pretraining data is
@@ -41,15 +45,18 @@ MULTI_TABLE_TASK = "pick-object-part-in-box"
 @dataclass(frozen=True)
 class StudyConfig(ConfigBase):
     """Budgets of the studies. subset_seeds: draws of the training subset per point.
-    demos_per_pose / demos_per_object: demonstrations per training item. episodes: test episodes
-    per cell (24 = every spatial pose twice). steps, val_demos: ``Cell``'s. multi_table_episodes:
-    two-table test episodes on ``tables`` tables."""
+    demos_per_pose / demos_per_object: demonstrations per training item. spatial_episodes: test
+    episodes per spatial cell (12 = every pose once; a pose's scene has nothing random, so a second
+    episode of it would repeat the first); object_episodes: per object cell (36 = each of 9 unseen
+    objects 4 times at n_train = 3). steps, val_demos: ``Cell``'s. multi_table_episodes: two-table
+    test episodes on ``tables`` tables."""
 
     models: tuple[str, ...] = STUDY_MODELS
     subset_seeds: tuple[int, ...] = (0,)
     demos_per_pose: int = 1
     demos_per_object: int = 2
-    episodes: int = 24
+    spatial_episodes: int = 12
+    object_episodes: int = 36
     steps: int = Cell.steps
     val_demos: int = Cell.val_demos
     multi_table_episodes: int = 20
@@ -59,16 +66,16 @@ class StudyConfig(ConfigBase):
 def spatial_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
     """One cell per (model, axis, training poses, subset seed); the fewest poses first within a
     model (the points where the models differ most)."""
-    return [Cell((task,), (task,), model, n * config.demos_per_pose, steps=config.steps, episodes=config.episodes,
-                 val_demos=config.val_demos)
+    return [Cell((task,), (task,), model, n * config.demos_per_pose, steps=config.steps,
+                 episodes=config.spatial_episodes, val_demos=config.val_demos)
             for model in config.models for axis in AXES for s in config.subset_seeds
             for n in sorted(POSE_POINTS) for task in [f"{SPATIAL}-{axis}-n{n}-s{s}"]]
 
 
 def object_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
     """One cell per (model, training objects, subset seed), the fewest objects first."""
-    return [Cell((task,), (task,), model, n * config.demos_per_object, steps=config.steps, episodes=config.episodes,
-                 val_demos=config.val_demos)
+    return [Cell((task,), (task,), model, n * config.demos_per_object, steps=config.steps,
+                 episodes=config.object_episodes, val_demos=config.val_demos)
             for model in config.models for s in config.subset_seeds for n in sorted(N_TRAIN_POINTS)
             for task in [f"{OBJECTS}-n{n}-s{s}"]]
 

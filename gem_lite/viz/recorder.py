@@ -243,8 +243,9 @@ def camera_commands(target_xyz=CAMERA_TARGET, distance: float = 1.0) -> list[byt
     dx, dy, dz = distance * np.asarray(CAMERA_OFFSET)
     target = np.eye(4)
     target[:3, 3] = target_xyz
+    position = [float(dx), float(dz), float(-dy)]
     return [encode_command(SetTransform(target, Path(("Cameras", "default")))),
-            encode_command(SetProperty("position", [float(dx), float(dz), float(-dy)], Path(("Cameras", "default", "rotated", "<object>"))))]
+            encode_command(SetProperty("position", position, Path(("Cameras", "default", "rotated", "<object>"))))]
 
 
 def _key_frames(values: np.ndarray) -> np.ndarray:

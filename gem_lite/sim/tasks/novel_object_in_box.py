@@ -55,14 +55,7 @@ class NovelObjectInBox(Task):
     variant_rule = " (or 'n<N>-s<S>': N training objects of 12, subset seed S)"
     completion = "done placing the object in the box."
     template = template_of(name).form
-
-    @classmethod
-    def has_variant(cls, variant: str) -> bool:
-        try:
-            training_objects(variant)
-        except ValueError:
-            return False
-        return True
+    parse_variant = staticmethod(training_objects)  # any N, S (``Task.has_variant``)
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         size = (*rng.uniform(0.15, 0.2, size=2), BOX_HEIGHT)

@@ -47,8 +47,11 @@ class ObjectKind:
 
 def _shape(name: str) -> ObjectKind:
     sid = shapes.SHAPE_NAMES.index(name)
-    return ObjectKind(name, lambda c, rgba, xy, yaw: shapes.add_shape(c, sid, rgba, (*xy, shapes.SHAPE_HEIGHT / 2), yaw),
-                      shapes.circumradius(sid), shapes.SYMMETRY[sid])
+
+    def build(client, rgba, xy, yaw):
+        return shapes.add_shape(client, sid, rgba, (*xy, shapes.SHAPE_HEIGHT / 2), yaw)
+
+    return ObjectKind(name, build, shapes.circumradius(sid), shapes.SYMMETRY[sid])
 
 
 RING_RADIUS = RING_OUTER[1]
@@ -68,8 +71,8 @@ LINEUP_X, LINEUP_Y = (0.36, 0.5, 0.64), (-0.36, -0.12, 0.12, 0.36)  # m, a 3 x 4
 
 def lay_out(env) -> np.ndarray:
     """A picture of the whole set: remove the task objects of ``env``'s current scene and put the
-    12 objects on a 3 x 4 grid (object k at cell k of ``LINEUP_X`` x ``LINEUP_Y``, x-major), yaw 0, in the palette's
-    colours but brown. No physics is stepped (they stay where they are put); reset ``env`` before
+    12 objects on a 3 x 4 grid (object k at cell k of ``LINEUP_X`` x ``LINEUP_Y``, x-major), yaw 0,
+    in the palette's colours but brown. No physics is stepped (they stay where they are put); reset ``env`` before
     the next episode. Returns the (12, 2) world xy (m) of the objects, in ``OBJECT_SET`` order."""
     for body in list(env.objects):
         p.removeBody(body, physicsClientId=env.client)

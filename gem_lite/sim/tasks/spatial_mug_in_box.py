@@ -75,14 +75,7 @@ class SpatialMugInBox(PickObjectPartInBox):
     variants = tuple(f"{axis}-n12-s0" for axis in AXES)  # listed examples; has_variant reads any N, S
     variant_rule = " (or '{axis}-n<N>-s<S>': N training poses of 12, subset seed S)"
     template = template_of(name).form
-
-    @classmethod
-    def has_variant(cls, variant: str) -> bool:
-        try:
-            parse_variant(variant)
-        except InputError:
-            return False
-        return True
+    parse_variant = staticmethod(parse_variant)  # any N, S (``Task.has_variant``)
 
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         axis, _, _ = parse_variant(self.variant)

@@ -177,9 +177,17 @@ class Task:
 
     @classmethod
     def has_variant(cls, variant: str) -> bool:
-        """Whether ``variant`` names a variant of this task (a task with parametrised variants, such
-        as the Sec. IV-C studies' 'translations-n6-s0', overrides this)."""
-        return variant in cls.variants
+        """Whether ``variant`` names a variant of this task. A task with parametrised variants (the
+        Sec. IV-C studies' 'translations-n6-s0') has a ``parse_variant(variant)`` that raises
+        InputError on a bad one; the others list theirs in ``variants``."""
+        parse = getattr(cls, "parse_variant", None)
+        if parse is None:
+            return variant in cls.variants
+        try:
+            parse(variant)
+        except InputError:
+            return False
+        return True
 
     @property
     def full_name(self) -> str:
