@@ -20,19 +20,26 @@ SEEN_COLOUR, UNSEEN_COLOUR = "lime", "red"
 def plot_study_poses(tops: Sequence, poses: Sequence[np.ndarray], seen: Sequence[Sequence[int]],
                      titles: Sequence[str]):
     """One panel per axis: a top-down colormap (``TopDown``) of the scene at its first pose, and
-    every one of the 12 mug poses ((12, 3): x, y metres, yaw rad) as a numbered dot with an arrow
-    along the handle (the mug frame's +x), green when training sees it, red when it does not."""
+    every one of the 12 mug poses ((12, 3): x, y metres, yaw rad) as a numbered arrow along the
+    handle (the mug frame's +x) from a dot at the mug's centre (from around the mug when all 12
+    share one place), green when training sees it, red when it does not."""
     fig = Figure(figsize=(3.6 * len(tops), 6))
     axes = fig.subplots(1, len(tops), squeeze=False)
     for ax, top, pose, seen_k, title in zip(axes[0], tops, poses, seen, titles):
         show_top_down(ax, top.colormap, top.grid)
-        for k, (x, y, yaw) in enumerate(np.asarray(pose)):
+        pose = np.asarray(pose)
+        one_place = np.ptp(pose[:, :2], axis=0).max() < 1e-6  # rotations: long arrows around the mug
+        length = 0.12 if one_place else 0.05  # m
+        for k, (x, y, yaw) in enumerate(pose):
             color = SEEN_COLOUR if k in seen_k else UNSEEN_COLOUR
-            ax.annotate("", (x + 0.05 * np.cos(yaw), y + 0.05 * np.sin(yaw)), (x, y),
+            start = 0.06 if one_place else 0.0  # start outside the mug so that it stays visible
+            ax.annotate("", (x + length * np.cos(yaw), y + length * np.sin(yaw)),
+                        (x + start * np.cos(yaw), y + start * np.sin(yaw)),
                         arrowprops=dict(arrowstyle="->", color=color, lw=1.5))
-            ax.plot(x, y, "o", color=color, ms=4)
-            ax.text(x + 0.07 * np.cos(yaw), y + 0.07 * np.sin(yaw), str(k), color=color, fontsize=7,
-                    ha="center", va="center")  # beyond the arrow's tip
+            if not one_place:
+                ax.plot(x, y, "o", color=color, ms=4)
+            ax.text(x + (length + 0.02) * np.cos(yaw), y + (length + 0.02) * np.sin(yaw), str(k), color=color,
+                    fontsize=7, ha="center", va="center")  # beyond the arrow's tip
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("world x (m)")
     axes[0, 0].set_ylabel("world y (m)")
