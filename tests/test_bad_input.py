@@ -195,7 +195,7 @@ def test_3_resume_after_ctrl_c_equals_an_uninterrupted_run(examples, tmp_path, i
 
 # ----- 4: resume refuses new settings, accepts a respelled path -----------------------------------
 @pytest.mark.parametrize("change, code, message", [
-    (["--lr", "0.5"], 2, "'lr': (0.002, 0.5)"),
+    (["--lr", "0.5"], 2, "'lr': (0.004, 0.5)"),  # the default rate, 4e-3, against the new one
     (["--batch-size", "4"], 2, "'batch_size': (2, 4)"),
     (["--seed", "7"], 2, "'seed': (0, 7)"),
     (["--steps", "1"], 2, "is at step 2, beyond steps = 1"),  # more steps go on; fewer would claim a shorter run
