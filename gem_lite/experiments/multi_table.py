@@ -33,7 +33,7 @@ from ..sim.seeds import split_seeds
 from ..training.agent import load_agent
 from ..training.multi_table import decide_tables
 from ..viz.recorder import MeshcatRecorder, combined_html
-from .runner import DEFAULT_WORK, git_commit, run_cell
+from .runner import DEFAULT_WORK, checkpoint_path, git_commit, run_cell
 from .studies import StudyConfig, multi_table_cell
 
 MAX_SEARCH = 50  # seeds tried for a table without the target's label
@@ -149,7 +149,7 @@ def run_multi_table(results_dir: str | Path, data_dir: str | Path, work_dir: str
     ``config.tables`` tables, and write the record; returns it."""
     cell = multi_table_cell()
     single = run_cell(cell, results_dir, data_dir, work_dir=work_dir, progress=progress)
-    agent = load_agent(Path(work_dir) / cell.name / "model.ckpt")
+    agent = load_agent(checkpoint_path(work_dir, cell))
     task = cell.eval_tasks[0]
     envs = [Environment() for _ in range(config.tables)]
     try:

@@ -40,6 +40,11 @@ def record_path(results_dir: str | Path, cell: Cell) -> Path:
     return Path(results_dir) / "cells" / f"{cell.name}.json"
 
 
+def checkpoint_path(work_dir: str | Path, cell: Cell) -> Path:
+    """Where the cell's model is trained (shared by cells of the same ``Cell.train_name``)."""
+    return Path(work_dir) / cell.train_name / "model.ckpt"
+
+
 def _settings(cell: Cell) -> dict:
     return json.loads(json.dumps(cell.to_dict()))  # as stored: tuples become lists
 
@@ -104,7 +109,7 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     if record is not None:
         return record
     work = Path(work_dir) / cell.name
-    ckpt = Path(work_dir) / cell.train_name / "model.ckpt"
+    ckpt = checkpoint_path(work_dir, cell)
     machine = {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
                "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
                "torch": torch.__version__, "platform": platform.platform()}
@@ -132,4 +137,4 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     return record
 
 
-__all__ = ["evaluate_cell", "finished_record", "git_commit", "prepare_data", "record_path", "run_cell"]
+__all__ = ["checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "prepare_data", "record_path", "run_cell"]
