@@ -73,6 +73,15 @@ def test_each_version_refuses_the_other_and_unknown_names(tmp_path):
     assert load_backend("tiny-sim", "cpu").image_size == 32  # the bundled v1 still loads as v1
 
 
+def test_shipped_v2_checkpoint_loads_through_the_registry_and_matches_its_recipe():
+    backend = load_backend("tiny-sim-v2", "cpu")
+    assert backend.image_size == 48 and backend.meta["model_name"] == "tiny-sim-v2"
+    trained = pretrain.PretrainConfig.from_dict(backend.meta["config"])
+    assert replace(trained, max_minutes=None) == pretrain.V2  # the preset is what was trained
+    assert backend.meta["steps_done"] == pretrain.V2.steps and not backend.meta["stopped_early"]
+    assert backend.meta["metrics"]["mixed"]["all"] > 0.3  # its own held-out scenes (measured 39.0 %)
+
+
 def test_batches_are_a_function_of_the_seed(pool):
     def draw(seed):
         return sample_batch(pool, np.random.default_rng(seed), 24, 48, MEAN, STD, TINY.crops, TINY.batch)

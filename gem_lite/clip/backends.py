@@ -12,7 +12,7 @@ Entries
 key                         open_clip model / weights                   note
 ==========================  ==========================================  ===================================
 tiny-sim (default)          ``tiny-sim`` + ``assets/tiny_sim_clip.pt``  trained by the kit on its own renders
-tiny-sim-v2                 ``tiny-sim-v2`` + ``assets/tiny_sim_v2...`` 48 px v2 recipe; not bundled yet
+tiny-sim-v2                 ``tiny-sim-v2`` + ``assets/tiny_sim_v2...`` 48 px v2 recipe; not the default yet
 ViT-B-32/openai             ``ViT-B-32-quickgelu`` / ``openai``         the original CLIP; GEM-like crops
 ViT-B-16/laion2b_s34b_b88k  ``ViT-B-16`` / ``laion2b_s34b_b88k``        LERF's choice; finer patch grid
 RN50/openai                 ``RN50-quickgelu`` / ``openai``             CLIPort's frozen encoder (parity)

@@ -96,7 +96,7 @@ V2 = PretrainConfig(model="tiny-sim-v2", steps=2000, scenes=SceneConfig(balance=
                     batch=BatchConfig(balance=0.5, p_lookalike=0.3, n_captions=2))
 """tiny-sim v2's recipe, chosen by 400-step pilots on val scenes (``benchmarks/clip_v2_pilots.md``):
 the 48 px input and lookalike neighbours with two captions helped; the any-angle turns and lighting
-tied. Not yet trained in full: about 24 CPU-min at one thread on a free core."""
+tied. One full run (``assets/tiny_sim_v2_clip.pt``) is about 24 CPU-min at one thread on a free core."""
 PRESETS: dict[str, PretrainConfig] = {tiny_clip.MODEL_NAME: PretrainConfig(), "tiny-sim-v2": V2}
 """``gem-lite clip-pretrain --model NAME`` starts from ``PRESETS[NAME]``; other flags override it."""
 
