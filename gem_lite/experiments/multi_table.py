@@ -14,11 +14,14 @@ the union's pick argmax. Reward: the target table's; a step on another table ear
 counted (``wrong_table``). The episode ends when the target table's episode is done or after its
 ``max_steps`` steps in all.
 
-Record: ``RESULTS/studies/multi-table.json`` (the cell, per-episode rewards, the tables chosen).
+Record: ``RESULTS/studies/multi-table.json`` (the cell, per-episode rewards, the tables chosen, the
+episodes' CPU and wall seconds and the machine's load).
 """
 from __future__ import annotations
 
 import json
+import os
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -33,7 +36,7 @@ from ..sim.seeds import split_seeds
 from ..training.agent import load_agent
 from ..training.multi_table import decide_tables
 from ..viz.recorder import MeshcatRecorder, combined_html
-from .runner import DEFAULT_WORK, checkpoint_path, git_commit, run_cell
+from .runner import DEFAULT_WORK, checkpoint_path, git_commit, machine_facts, run_cell
 from .studies import StudyConfig, multi_table_cell
 
 MAX_SEARCH = 50  # seeds tried for a table without the target's label
@@ -151,6 +154,8 @@ def run_multi_table(results_dir: str | Path, data_dir: str | Path, work_dir: str
     single = run_cell(cell, results_dir, data_dir, work_dir=work_dir, progress=progress)
     agent = load_agent(checkpoint_path(work_dir, cell))
     task = cell.eval_tasks[0]
+    machine = machine_facts(workers=1)
+    t0, c0 = time.perf_counter(), time.process_time()
     envs = [Environment() for _ in range(config.tables)]
     try:
         episodes = []
@@ -162,7 +167,10 @@ def run_multi_table(results_dir: str | Path, data_dir: str | Path, work_dir: str
     finally:
         for env in envs:
             env.close()
+    eval_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+    machine["load_average_end"] = round(os.getloadavg()[0], 2)
     record = {"cell": cell.name, "task": task, "tables": config.tables, "commit": git_commit(),
+              "eval": eval_time, "machine": machine,
               "single_table_score": single["scores"][task],
               "score": 100.0 * float(np.mean([e.reward for e in episodes])),
               "right_table_steps": sum(len(e.tables) - e.wrong_table for e in episodes),

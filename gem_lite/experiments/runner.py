@@ -102,6 +102,13 @@ def evaluate_cell(cell: Cell, ckpt: Path, partial: Path, workers: int = 1, progr
     return sorted(episodes, key=lambda e: order[(e["task"], e["seed"])])
 
 
+def machine_facts(workers: int) -> dict:
+    """What a record says of the machine it ran on (the caller adds ``load_average_end``)."""
+    return {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
+            "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
+            "torch": torch.__version__, "platform": platform.platform()}
+
+
 def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers: int = 1,
              work_dir: str | Path = DEFAULT_WORK, progress: bool = False) -> dict:
     """Run ``cell`` unless its record exists (see the module docstring); returns the record."""
@@ -110,9 +117,7 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
         return record
     work = Path(work_dir) / cell.name
     ckpt = checkpoint_path(work_dir, cell)
-    machine = {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
-               "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
-               "torch": torch.__version__, "platform": platform.platform()}
+    machine = machine_facts(workers)
     resumed = ckpt.exists()
     t0, c0 = time.perf_counter(), time.process_time()
     prepare_data([cell], data_dir, progress)
@@ -137,4 +142,4 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     return record
 
 
-__all__ = ["checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "prepare_data", "record_path", "run_cell"]
+__all__ = ["checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "machine_facts", "prepare_data", "record_path", "run_cell"]

@@ -48,8 +48,11 @@ class StudyConfig(ConfigBase):
     demos_per_pose / demos_per_object: demonstrations per training item. spatial_episodes: test
     episodes per spatial cell (12 = every pose once; a pose's scene has nothing random, so a second
     episode of it would repeat the first); object_episodes: per object cell (36 = each of 9 unseen
-    objects 4 times at n_train = 3). steps, val_demos: ``Cell``'s. multi_table_episodes: two-table
-    test episodes on ``tables`` tables."""
+    objects 4 times at n_train = 3). val_demos: ``Cell``'s. steps: half of Table I's 800, a cost cap
+    and not a tuned setting: the 36 cells cost ~7 CPU h at 800 steps (``gem-lite benchmark --study
+    ... --dry-run``), ~4 at 400, and Table I's 10-demo GEM cells on put-block-in-bowl kept step 200 or
+    400 on val (``results/README.md``). multi_table_episodes: two-table test episodes on ``tables``
+    tables (its model is Table I's cell, 800 steps)."""
 
     models: tuple[str, ...] = STUDY_MODELS
     subset_seeds: tuple[int, ...] = (0,)
@@ -57,7 +60,7 @@ class StudyConfig(ConfigBase):
     demos_per_object: int = 2
     spatial_episodes: int = 12
     object_episodes: int = 36
-    steps: int = Cell.steps
+    steps: int = 400
     val_demos: int = Cell.val_demos
     multi_table_episodes: int = 20
     tables: int = 2
