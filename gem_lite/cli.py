@@ -221,6 +221,7 @@ def cmd_clip_pretrain(args) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .clip.backends import DEFAULT_BACKEND
     from .clip.pretrain.train import PRESETS, PretrainConfig
     from .sim.tasks import task_names
 
@@ -274,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="score val episodes in the simulator every S steps and keep the best checkpoint (0 = off)")
     p.add_argument("--select-episodes", type=count(1, 10**4), default=TrainConfig.select_episodes,
                    help="val episodes per task and check (with --select-every)")
-    p.add_argument("--backend", default="tiny-sim", help="relevancy CLIP backend")
+    p.add_argument("--backend", default=DEFAULT_BACKEND, help=f"relevancy CLIP backend (default {DEFAULT_BACKEND})")
     p.add_argument("--views", type=int, default=3, choices=(1, 2, 3),
                    help="camera views of GEM's multi-view relevancy, front first (Table V)")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -325,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=SEED, required=True, help="scene seed")
     p.add_argument("--split", default="test", choices=("train", "val", "test"), help="seed split (default test)")
     p.add_argument("--instruction", default=None, help="override the task's instruction")
-    p.add_argument("--backend", default="tiny-sim", help="CLIP backend name (default tiny-sim)")
+    p.add_argument("--backend", default=DEFAULT_BACKEND, help=f"CLIP backend name (default {DEFAULT_BACKEND})")
     p.add_argument("--database", default=None, help="crop database stem (stem.npz + stem.json) for visual maps")
     p.add_argument("--demos", type=count(0, 1000), default=0, help="build the crop database from N oracle demos instead")
     p.add_argument("--single-view", action="store_true", help="textual map from the top-down image only (ablation)")

@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import asdict
 from typing import Callable
 
-from .clip.backends import load_backend
+from .clip.backends import DEFAULT_BACKEND, load_backend
 from .errors import InputError
 from .io import atomic_write_bytes, atomic_write_json
 from .relevancy.extractor import RelevancyConfig, RelevancyExtractor
@@ -94,7 +94,7 @@ def find_scene(env: Environment, task: str, split: str, accept: Callable[[Scene]
     return find_scenes(env, task, split, 1, accept, max_seeds, first_seed)[0]
 
 
-def run_relevancy(task: str, seed: int, instruction: str | None = None, backend: str = "tiny-sim",
+def run_relevancy(task: str, seed: int, instruction: str | None = None, backend: str = DEFAULT_BACKEND,
                   split: str = "test", config: RelevancyConfig | None = None, database: str | None = None,
                   demos: int = 0, png: str | None = None, json_path: str | None = None) -> dict:
     """Render (task, seed, split), compute the maps, score them, optionally save the figure and JSON."""

@@ -77,10 +77,14 @@ def test_cell_names_are_unique_and_bad_cells_fail_clearly():
     assert len({c.name for c in set(cells)}) == len(set(cells))
     cell = Cell((SEEN,), (SEEN,), **TINY)
     assert replace(cell, episodes=3).name != cell.name  # any setting changes the record file
+    v2 = replace(cell, backend="tiny-sim-v2")  # a new default CLIP must not reuse old records
+    assert v2.name != cell.name and v2.train_name != cell.train_name and v2.spec().backend == "tiny-sim-v2"
     with pytest.raises(ValueError, match="views"):
         Cell((SEEN,), (SEEN,), "cliport", views=1)
     with pytest.raises(ValueError, match="unknown task"):
         Cell(("no-such-task",), (SEEN,))
+    with pytest.raises(ValueError, match="unknown CLIP backend 'tiny-sim-v9'; valid names: tiny-sim, "):
+        Cell((SEEN,), (SEEN,), backend="tiny-sim-v9")
 
 
 def test_a_val_cell_shares_the_checkpoint_and_scores_val_seeds(tiny, monkeypatch):

@@ -135,17 +135,24 @@ def test_concat_tables_puts_tables_side_by_side_and_shares_the_text():
         concat_tables([a, {**b, "rgbd": torch.zeros(4, 8, 5)}])
 
 
+def _record(cell, episodes: list[dict]) -> dict:
+    """A cell record as ``runner.run_cell`` writes it, costing 1 + 60 + 24 CPU-s at load 1.5 to 2.5."""
+    return {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())), "commit": "abc",
+            "collect": {"cpu_s": 1.0}, "train": {"cpu_s": 60.0}, "eval": {"cpu_s": 24.0}, "episodes": episodes,
+            "machine": {"torch_threads": 1, "load_average_start": 1.5, "load_average_end": 2.5}}
+
+
 def test_the_studies_are_cells_and_their_curves_split_seen_from_unseen():
     assert len(study_cells("spatial")) == 3 * 2 * 4 and len(study_cells("objects")) == 3 * 4
     cell = next(c for c in spatial_cells() if c.model == "gem" and c.train_tasks[0].endswith("translations-n3-s0"))
     assert cell.demos == 3 and cell.eval_tasks == cell.train_tasks
     seen = set(seen_poses("translations-n3-s0"))
     seeds = [10001 + 2 * i for i in range(24)]
-    record = {"cell": json.loads(json.dumps(cell.to_dict())),
-              "episodes": [{"task": cell.eval_tasks[0], "seed": s, "reward": float(pose_index(
-                  "translations-n3-s0", s, "test") in seen)} for s in seeds]}
+    record = _record(cell, [{"task": cell.eval_tasks[0], "seed": s, "cpu_s": 1.0, "reward": float(pose_index(
+        "translations-n3-s0", s, "test") in seen)} for s in seeds])
     row = next(r for r in spatial_curve({cell.name: record}) if r["model"] == "gem")
     assert row["seen"] == 100.0 and row["unseen"] == 0.0 and row["episodes"] == (6, 18)
+    assert row["cpu_s"] == 85.0 and row["threads"] == [1] and row["load"] == [1.5, 2.5]
     assert object_curve({cell.name: record}) == []  # a spatial record is no object-study point
 
 
@@ -156,15 +163,14 @@ def test_the_report_draws_the_study_curves_from_the_records(tmp_path):
         seen = set(seen_poses(variant))
         episodes = [{"task": cell.eval_tasks[0], "seed": 10001 + 2 * i, "steps": 1, "cpu_s": 1.0,
                      "reward": float(pose_index(variant, 10001 + 2 * i, "test") in seen)} for i in range(24)]
-        record = {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())), "commit": "abc",
-                  "collect": {"cpu_s": 1.0}, "train": {"cpu_s": 60.0}, "eval": {"cpu_s": 24.0}, "episodes": episodes}
+        record = _record(cell, episodes)
         (tmp_path / "cells").mkdir(exist_ok=True)
         (tmp_path / "cells" / f"{cell.name}.json").write_text(json.dumps(record))
     text = write_report(tmp_path).read_text()
     assert (tmp_path / "study_spatial.png").read_bytes().startswith(b"\x89PNG")
     assert (tmp_path / "study_objects.png").read_bytes().startswith(b"\x89PNG")
     assert "| GEM | rotations | 1 | 100.0 | 0.0 | 2 / 22 |" in text  # one pose seen twice, 11 unseen twice
-    assert "| GEM | rotations | 12 | 100.0 | - | 24 / 0 |" in text
+    assert "| GEM | rotations | 12 | 100.0 | - | 24 / 0 | 1.4 | 1 | 1.5-2.5 |" in text  # 85 CPU-s, from _record
     assert "Multi-table: not run yet." in text and "| spatial | 24 | 6 | 18 |" in text
 
 

@@ -68,6 +68,8 @@ class BackendSpec:
     checkpoint: Path | None = None
 
 
+DEFAULT_BACKEND = "tiny-sim"  # the bundled offline CLIP every command and config defaults to: one place to change it
+
 BACKENDS: dict[str, BackendSpec] = {
     "tiny-sim": BackendSpec(
         "tiny-sim", tiny_clip.MODEL_NAME, None,
@@ -183,7 +185,7 @@ class ClipBackend:
 _CACHE: dict[tuple, ClipBackend] = {}
 
 
-def load_backend(name: str = "tiny-sim", device: str | None = None, *, checkpoint: str | None = None,
+def load_backend(name: str = DEFAULT_BACKEND, device: str | None = None, *, checkpoint: str | None = None,
                  pretrained: bool = True) -> ClipBackend:
     """Load (or fetch from the per-process cache) the backend ``name`` on ``device``.
 

@@ -45,6 +45,8 @@ class Cell(ConfigBase):
     ``episodes`` seeds of ``split`` each (test for the tables; val to choose a setting,
     ``benchmarks/choose_recipe.py``). model: ``training.policies.POLICIES``; ablation, views: see
     ``training.run.TrainSpec``; steps, seed, lr: ``TrainConfig``; val_demos: validation demos per task.
+    backend: the CLIP behind the relevancy maps (``clip.backends``); it is in the name's digest, so a
+    new default CLIP never reuses a record measured with the old one.
 
     Every cell trains with checkpoint selection on val episodes in the simulator (``TrainConfig``'s
     select_every / select_episodes: 10 val episodes every 200 steps, about 90 CPU-s per 800-step run)."""
@@ -63,6 +65,7 @@ class Cell(ConfigBase):
     select_every: int = 200
     select_episodes: int = 10
     split: str = "test"
+    backend: str = TrainSpec.backend
 
     def __post_init__(self):
         self.spec()  # unknown task, model, ablation or views raise here, naming the fix
@@ -98,7 +101,7 @@ class Cell(ConfigBase):
 
     def spec(self) -> TrainSpec:
         return TrainSpec(self.train_tasks, self.demos, self.model, self.ablation, n_val=self.val_demos,
-                         views=self.views)
+                         views=self.views, backend=self.backend)
 
     def train_config(self) -> TrainConfig:
         return TrainConfig(steps=self.steps, seed=self.seed, lr=self.lr, select_every=self.select_every,

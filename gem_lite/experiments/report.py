@@ -20,6 +20,7 @@ from ..io import atomic_write_bytes
 from .paper import TABLE_V
 from .cells import BOWL, MODEL_NAMES, TABLES, Cell, Entry, sample_efficiency_cells, table_cells, table_entries
 from .multi_table import load_multi_table
+from .runner import cell_cpu_s
 from .studies import STUDY_MODELS, StudyConfig, object_curve, spatial_curve, study_cells
 
 BOOTSTRAP = 2000
@@ -152,10 +153,6 @@ def save_figure(fig, path: Path) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def cell_cpu_s(record: dict) -> float:
-    return record["collect"]["cpu_s"] + record["train"]["cpu_s"] + record["eval"]["cpu_s"]
-
-
 def _steps(task: str, records: list[dict]) -> float:
     """Mean steps of a test episode of ``task``: measured, else the task's step budget."""
     seen = [ep["steps"] for r in records for ep in r["episodes"] if ep["task"] == task]
@@ -223,19 +220,23 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
 STUDY_COLORS = {"gem": "tab:orange", "transporter-lan": "tab:blue", "cliport": "tab:green"}
 
 
+_NUDGE = 1.06  # x factor between the models' points on the log-x spatial panels
+
+
 def spatial_figure(records: dict[str, dict], path: Path, config: StudyConfig | None = StudyConfig()) -> None:
     """Fig. 7's spatial panels: score against training poses (12 -> 1), per model, on the unseen
-    poses (solid) and the seen ones (dashed), one panel per axis. config: as ``spatial_curve``."""
+    poses (solid) and the seen ones (dashed), one panel per axis. config: as ``spatial_curve``. The
+    models' points are drawn 6 % apart on x (``_NUDGE``): equal scores would hide each other."""
     from matplotlib.figure import Figure  # no pyplot: a notebook's backend is left alone
 
     curve = spatial_curve(records, config)
     fig = Figure(figsize=(8, 3))
     axes = fig.subplots(1, 2, sharey=True)
     for ax, axis in zip(axes, ("translations", "rotations")):
-        for model in STUDY_MODELS:
+        for k, model in enumerate(STUDY_MODELS):
             mine = sorted((r for r in curve if r["model"] == model and r["axis"] == axis), key=lambda r: -r["poses"])
             for which, style in (("unseen", "-o"), ("seen", "--s")):
-                points = [(r["poses"], r[which]) for r in mine if r[which] is not None]
+                points = [(r["poses"] * _NUDGE ** (k - 1), r[which]) for r in mine if r[which] is not None]
                 if points:
                     ax.plot(*zip(*points), style, color=STUDY_COLORS[model], ms=4,
                             label=f"{MODEL_NAMES[model]}, {which} poses")
@@ -254,14 +255,15 @@ def spatial_figure(records: dict[str, dict], path: Path, config: StudyConfig | N
 
 def objects_figure(records: dict[str, dict], path: Path, config: StudyConfig | None = StudyConfig()) -> None:
     """Fig. 7's novel-object panel: score on the objects training never named against n_train.
-    config: as ``object_curve``."""
+    config: as ``object_curve``. The models are drawn 0.1 apart on x, so equal scores stay visible."""
     from matplotlib.figure import Figure
 
     curve = object_curve(records, config)
     fig = Figure(figsize=(4.5, 3))
     ax = fig.subplots()
-    for model in STUDY_MODELS:
-        points = sorted(((r["objects"], r["score"]) for r in curve if r["model"] == model), reverse=True)
+    for k, model in enumerate(STUDY_MODELS):
+        points = sorted(((r["objects"] + 0.1 * (k - 1), r["score"]) for r in curve if r["model"] == model),
+                        reverse=True)
         if points:
             ax.plot(*zip(*points), "-o", color=STUDY_COLORS[model], ms=4, label=MODEL_NAMES[model])
     ax.set_xticks([12, 9, 6, 3])
@@ -275,28 +277,43 @@ def objects_figure(records: dict[str, dict], path: Path, config: StudyConfig | N
     save_figure(fig, path)
 
 
+def _cost(row: dict) -> str:
+    """A curve row's 'CPU min | threads | load' cells."""
+    return (f"{row['cpu_s'] / 60:.1f} | {', '.join(map(str, row['threads']))} | "
+            f"{min(row['load']):.1f}-{max(row['load']):.1f}")
+
+
 def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
     done = list(records.values())
     lines = ["", "## Generalisation studies (paper Sec. IV-C, Fig. 7)", "",
              "Run with `gem-lite benchmark --study spatial|objects|multi-table` (cells in "
              "`gem_lite/experiments/studies.py`). The paper's baseline there is OpenVLA, out of reach offline; "
              "the kit compares GEM with its Table I baselines.", "",
+             f"Budget per cell (`StudyConfig`): {StudyConfig.steps} training steps with val selection; CPU min = "
+             "collection + training + evaluation of the row's cells; threads = torch threads per cell; load = the "
+             "1-min load averages at the cells' starts and ends.", "",
              "![spatial](study_spatial.png)", "", "| model | axis | training poses | seen poses | unseen poses | "
-             "episodes (seen / unseen) |", "|---|---|---|---|---|---|"]
+             "episodes (seen / unseen) | CPU min | threads | load |", "|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(spatial_curve(records), key=lambda r: (r["model"], r["axis"], -r["poses"])):
         lines.append(f"| {MODEL_NAMES[r['model']]} | {r['axis']} | {r['poses']} | {_fmt(r['seen'])} | "
-                     f"{_fmt(r['unseen'])} | {r['episodes'][0]} / {r['episodes'][1]} |")
-    lines += ["", "![objects](study_objects.png)", "", "| model | training objects | score on the others | episodes |",
-              "|---|---|---|---|"]
+                     f"{_fmt(r['unseen'])} | {r['episodes'][0]} / {r['episodes'][1]} | {_cost(r)} |")
+    lines += ["", "![objects](study_objects.png)", "", "| model | training objects | score on the others | episodes | "
+              "CPU min | threads | load |", "|---|---|---|---|---|---|---|"]
     for r in sorted(object_curve(records), key=lambda r: (r["model"], -r["objects"])):
-        lines.append(f"| {MODEL_NAMES[r['model']]} | {r['objects']} | {_fmt(r['score'])} | {r['episodes']} |")
+        lines.append(f"| {MODEL_NAMES[r['model']]} | {r['objects']} | {_fmt(r['score'])} | {r['episodes']} | "
+                     f"{_cost(r)} |")
+    lines += ["", "With 12 training objects there are no others: that row scores all 12, each seen in training "
+              "(in new layouts and orders)."]
     if multi is None:
         lines += ["", "Multi-table: not run yet."]
     else:
         lines += ["", f"Multi-table ({multi['tables']} tables, trained on one, {multi['task']}): score "
                   f"{multi['score']:.1f} over {len(multi['episodes'])} episodes (one table: "
                   f"{multi['single_table_score']:.1f}); {multi['right_table_steps']} of {multi['steps']} steps acted "
-                  "on the table holding the named object."]
+                  "on the table holding the named object. Two-table episodes: "
+                  f"{multi['eval']['cpu_s'] / 60:.1f} CPU min ({multi['eval']['wall_s'] / 60:.1f} min wall), torch "
+                  f"threads {multi['machine']['torch_threads']}, load {multi['machine']['load_average_start']:.1f} at "
+                  f"the start, {multi['machine']['load_average_end']:.1f} at the end."]
     lines += ["", "| study | cells | run | left | CPU h left (est.) |", "|---|---|---|---|---|"]
     for study in ("spatial", "objects", "multi-table"):
         cells = study_cells(study)

@@ -102,6 +102,11 @@ def evaluate_cell(cell: Cell, ckpt: Path, partial: Path, workers: int = 1, progr
     return sorted(episodes, key=lambda e: order[(e["task"], e["seed"])])
 
 
+def cell_cpu_s(record: dict) -> float:
+    """A record's CPU seconds: collection + training + evaluation (every worker's episodes)."""
+    return record["collect"]["cpu_s"] + record["train"]["cpu_s"] + record["eval"]["cpu_s"]
+
+
 def machine_facts(workers: int) -> dict:
     """What a record says of the machine it ran on (the caller adds ``load_average_end``)."""
     return {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
@@ -142,4 +147,4 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     return record
 
 
-__all__ = ["checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "machine_facts", "prepare_data", "record_path", "run_cell"]
+__all__ = ["cell_cpu_s", "checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "machine_facts", "prepare_data", "record_path", "run_cell"]

@@ -35,6 +35,7 @@ from ..errors import InputError
 from ..sim.tasks.novel_object_in_box import N_TRAIN_POINTS
 from ..sim.tasks.spatial_mug_in_box import AXES, POSE_POINTS, pose_index, seen_poses
 from .cells import Cell, task_variants
+from .runner import cell_cpu_s
 
 STUDIES = ("spatial", "objects", "multi-table")
 STUDY_MODELS = ("gem", "transporter-lan", "cliport")
@@ -49,10 +50,10 @@ class StudyConfig(ConfigBase):
     episodes per spatial cell (12 = every pose once; a pose's scene has nothing random, so a second
     episode of it would repeat the first); object_episodes: per object cell (36 = each of 9 unseen
     objects 4 times at n_train = 3). val_demos: ``Cell``'s. steps: half of Table I's 800, a cost cap
-    and not a tuned setting: the 36 cells cost ~7 CPU h at 800 steps (``gem-lite benchmark --study
-    ... --dry-run``), ~4 at 400, and Table I's 10-demo GEM cells on put-block-in-bowl kept step 200 or
-    400 on val (``results/README.md``). multi_table_episodes: two-table test episodes on ``tables``
-    tables (its model is Table I's cell, 800 steps)."""
+    and not a tuned setting: at 400 the 36 cells took 2.5 CPU h (``results/README.md``; 800 steps
+    roughly doubles the training part), and Table I's GEM cells kept step 200 or 400 on val.
+    multi_table_episodes: two-table test episodes on ``tables`` tables (its model is Table I's cell,
+    800 steps)."""
 
     models: tuple[str, ...] = STUDY_MODELS
     subset_seeds: tuple[int, ...] = (0,)
@@ -115,9 +116,18 @@ def _mean(rewards: list[float]) -> float | None:
     return 100.0 * float(np.mean(rewards)) if rewards else None
 
 
+def _cost(row: dict, record: dict) -> None:
+    """Add a record's CPU seconds, torch threads and load averages to a curve row."""
+    row["cpu_s"] = row.get("cpu_s", 0.0) + cell_cpu_s(record)
+    m = record["machine"]
+    row["threads"] = sorted(set(row.get("threads", [])) | {m["torch_threads"]})
+    row["load"] = sorted(set(row.get("load", [])) | {m["load_average_start"], m["load_average_end"]})
+
+
 def spatial_curve(records: dict[str, dict], config: StudyConfig | None = StudyConfig()) -> list[dict]:
     """One row per (model, axis, training poses) with a record: the score on the test episodes of
-    seen poses and of unseen poses (None where there are none), pooled over subset seeds.
+    seen poses and of unseen poses (None where there are none), pooled over subset seeds, with the
+    cells' CPU seconds, torch threads and load averages (``cpu_s``, ``threads``, ``load``).
     config: the study's cells to read (None: every spatial-mug-in-box record)."""
     rows: dict[tuple, dict] = {}
     for cell, record in _records_of(records, None if config is None else spatial_cells(config), SPATIAL):
@@ -126,6 +136,7 @@ def spatial_curve(records: dict[str, dict], config: StudyConfig | None = StudyCo
         row = rows.setdefault((cell.model, axis, n), {"model": cell.model, "axis": axis, "poses": n,
                                                       "seen": [], "unseen": [], "cells": 0})
         row["cells"] += 1
+        _cost(row, record)
         seen = set(seen_poses(variant))
         for ep in record["episodes"]:
             row["seen" if pose_index(variant, ep["seed"], "test") in seen else "unseen"].append(ep["reward"])
@@ -134,15 +145,17 @@ def spatial_curve(records: dict[str, dict], config: StudyConfig | None = StudyCo
 
 
 def object_curve(records: dict[str, dict], config: StudyConfig | None = StudyConfig()) -> list[dict]:
-    """One row per (model, training objects) with a record: the score on its test objects.
+    """One row per (model, training objects) with a record: the score on its test objects, with
+    ``cpu_s``, ``threads`` and ``load`` as ``spatial_curve``.
     config: the study's cells to read (None: every novel-object-in-box record)."""
     rows: dict[tuple, dict] = {}
     for cell, record in _records_of(records, None if config is None else object_cells(config), OBJECTS):
         n = int(cell.train_tasks[0][len(OBJECTS) + 1:].split("-")[0][1:])
         row = rows.setdefault((cell.model, n), {"model": cell.model, "objects": n, "rewards": [], "cells": 0})
         row["cells"] += 1
+        _cost(row, record)
         row["rewards"] += [ep["reward"] for ep in record["episodes"]]
-    return [{"model": r["model"], "objects": r["objects"], "cells": r["cells"], "episodes": len(r["rewards"]),
+    return [{**{k: v for k, v in r.items() if k != "rewards"}, "episodes": len(r["rewards"]),
              "score": _mean(r["rewards"])} for r in rows.values()]
 
 

@@ -16,7 +16,7 @@ import torch
 
 from ..errors import InputError, MissingError
 from ..models import ablation_from_name
-from ..clip.backends import load_backend
+from ..clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
 from ..relevancy.extractor import VIEW_ORDER, RelevancyExtractor, first_views
 from ..relevancy.visual import database_from_episodes
 from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes
@@ -42,7 +42,7 @@ class TrainSpec:
     n_demos: int = 10
     model: str = "gem"
     ablation: str = "none"
-    backend: str = "tiny-sim"
+    backend: str = DEFAULT_BACKEND
     n_val: int = 4
     views: int = len(VIEW_ORDER)
 
@@ -51,6 +51,8 @@ class TrainSpec:
             raise InputError("give at least one task to train on")
         for task in self.tasks:
             make_task(task)  # unknown names raise, listing the valid ones
+        if self.backend not in BACKENDS:
+            raise InputError(f"unknown CLIP backend {self.backend!r}; valid names: {', '.join(BACKENDS)} (--backend)")
         if self.n_demos < 1:
             raise InputError(f"n_demos must be at least 1, got {self.n_demos} (--demos)")
         if self.n_val < 0:
