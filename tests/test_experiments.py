@@ -278,8 +278,9 @@ def test_the_committed_page_is_what_the_committed_records_give(tmp_path):
     committed = REPO / "results"
     if not (committed / "README.md").exists():
         pytest.skip("no results/README.md committed yet")
-    if (committed / "cells").exists():
-        shutil.copytree(committed / "cells", tmp_path / "cells")
+    for records in ("cells", "studies"):  # the tables' records and the multi-table study's
+        if (committed / records).exists():
+            shutil.copytree(committed / records, tmp_path / records)
     assert write_report(tmp_path).read_bytes() == (committed / "README.md").read_bytes(), \
         "results/README.md is stale: regenerate it with gem-lite benchmark --report"
 
