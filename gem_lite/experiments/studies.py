@@ -45,7 +45,9 @@ MULTI_TABLE_TASK = "pick-object-part-in-box"
 
 @dataclass(frozen=True)
 class StudyConfig(ConfigBase):
-    """Budgets of the studies. subset_seeds: draws of the training subset per point.
+    """Budgets of the studies. pose_subset_seeds / object_subset_seeds: draws of the training subset
+    per point (two for objects: at n_train = 9 only 3 objects are held out, so one draw decides a
+    point; more pose draws are the cheapest next gain for the spatial curve).
     demos_per_pose / demos_per_object: demonstrations per training item. spatial_episodes: test
     episodes per spatial cell (12 = every pose once; a pose's scene has nothing random, so a second
     episode of it would repeat the first); object_episodes: per object cell (36 = each of 9 unseen
@@ -56,7 +58,8 @@ class StudyConfig(ConfigBase):
     800 steps)."""
 
     models: tuple[str, ...] = STUDY_MODELS
-    subset_seeds: tuple[int, ...] = (0,)
+    pose_subset_seeds: tuple[int, ...] = (0,)
+    object_subset_seeds: tuple[int, ...] = (0, 1)
     demos_per_pose: int = 1
     demos_per_object: int = 2
     spatial_episodes: int = 12
@@ -72,7 +75,7 @@ def spatial_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
     model (the points where the models differ most)."""
     return [Cell((task,), (task,), model, n * config.demos_per_pose, steps=config.steps,
                  episodes=config.spatial_episodes, val_demos=config.val_demos)
-            for model in config.models for axis in AXES for s in config.subset_seeds
+            for model in config.models for axis in AXES for s in config.pose_subset_seeds
             for n in sorted(POSE_POINTS) for task in [f"{SPATIAL}-{axis}-n{n}-s{s}"]]
 
 
@@ -80,7 +83,7 @@ def object_cells(config: StudyConfig = StudyConfig()) -> list[Cell]:
     """One cell per (model, training objects, subset seed), the fewest objects first."""
     return [Cell((task,), (task,), model, n * config.demos_per_object, steps=config.steps,
                  episodes=config.object_episodes, val_demos=config.val_demos)
-            for model in config.models for s in config.subset_seeds for n in sorted(N_TRAIN_POINTS)
+            for model in config.models for s in config.object_subset_seeds for n in sorted(N_TRAIN_POINTS)
             for task in [f"{OBJECTS}-n{n}-s{s}"]]
 
 
