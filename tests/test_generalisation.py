@@ -143,7 +143,8 @@ def _record(cell, episodes: list[dict]) -> dict:
 
 
 def test_the_studies_are_cells_and_their_curves_split_seen_from_unseen():
-    assert len(study_cells("spatial")) == 3 * 2 * 4 and len(study_cells("objects")) == 3 * 4
+    assert len(study_cells("spatial")) == 3 * 2 * 4  # models x axes x pose counts, one subset seed
+    assert len(study_cells("objects")) == 3 * 4 * 2  # models x n_train x two subset seeds
     cell = next(c for c in spatial_cells() if c.model == "gem" and c.train_tasks[0].endswith("translations-n3-s0"))
     assert cell.demos == 3 and cell.eval_tasks == cell.train_tasks
     seen = set(seen_poses("translations-n3-s0"))
@@ -154,6 +155,11 @@ def test_the_studies_are_cells_and_their_curves_split_seen_from_unseen():
     assert row["seen"] == 100.0 and row["unseen"] == 0.0 and row["episodes"] == (6, 18)
     assert row["cpu_s"] == 85.0 and row["threads"] == [1] and row["load"] == [1.5, 2.5]
     assert object_curve({cell.name: record}) == []  # a spatial record is no object-study point
+    draws = [c for c in study_cells("objects") if c.model == "gem" and c.train_tasks[0].split("-")[-2] == "n3"]
+    records = {c.name: _record(c, [{"task": c.eval_tasks[0], "seed": 10001, "cpu_s": 1.0, "reward": r}])
+               for c, r in zip(draws, (1.0, 0.0))}
+    (row,) = object_curve(records)  # both subset seeds of n_train = 3 pool into one point
+    assert row["cells"] == 2 and row["episodes"] == 2 and row["score"] == 50.0 and row["cpu_s"] == 170.0
 
 
 def test_the_report_draws_the_study_curves_from_the_records(tmp_path):
