@@ -147,4 +147,5 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     return record
 
 
-__all__ = ["cell_cpu_s", "checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "machine_facts", "prepare_data", "record_path", "run_cell"]
+__all__ = ["cell_cpu_s", "checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "machine_facts",
+           "prepare_data", "record_path", "run_cell"]

@@ -52,7 +52,7 @@ class StudyConfig(ConfigBase):
     episodes per spatial cell (12 = every pose once; a pose's scene has nothing random, so a second
     episode of it would repeat the first); object_episodes: per object cell (36 = each of 9 unseen
     objects 4 times at n_train = 3). val_demos: ``Cell``'s. steps: half of Table I's 800, a cost cap
-    and not a tuned setting: at 400 the 36 cells took 2.5 CPU h (``results/README.md``; 800 steps
+    and not a tuned setting: at 400 the 48 cells took 3.4 CPU h (``results/README.md``; 800 steps
     roughly doubles the training part), and Table I's GEM cells kept step 200 or 400 on val.
     multi_table_episodes: two-table test episodes on ``tables`` tables (its model is Table I's cell,
     800 steps)."""
