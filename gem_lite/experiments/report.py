@@ -277,7 +277,7 @@ def objects_figure(records: dict[str, dict], path: Path, config: StudyConfig | N
     save_figure(fig, path)
 
 
-def _cost(row: dict) -> str:
+def _cost_cells(row: dict) -> str:
     """A curve row's 'CPU min | threads | load' cells."""
     return (f"{row['cpu_s'] / 60:.1f} | {', '.join(map(str, row['threads']))} | "
             f"{min(row['load']):.1f}-{max(row['load']):.1f}")
@@ -296,12 +296,12 @@ def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
              "episodes (seen / unseen) | CPU min | threads | load |", "|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(spatial_curve(records), key=lambda r: (r["model"], r["axis"], -r["poses"])):
         lines.append(f"| {MODEL_NAMES[r['model']]} | {r['axis']} | {r['poses']} | {_fmt(r['seen'])} | "
-                     f"{_fmt(r['unseen'])} | {r['episodes'][0]} / {r['episodes'][1]} | {_cost(r)} |")
+                     f"{_fmt(r['unseen'])} | {r['episodes'][0]} / {r['episodes'][1]} | {_cost_cells(r)} |")
     lines += ["", "![objects](study_objects.png)", "", "| model | training objects | score on the others | episodes | "
               "CPU min | threads | load |", "|---|---|---|---|---|---|---|"]
     for r in sorted(object_curve(records), key=lambda r: (r["model"], -r["objects"])):
         lines.append(f"| {MODEL_NAMES[r['model']]} | {r['objects']} | {_fmt(r['score'])} | {r['episodes']} | "
-                     f"{_cost(r)} |")
+                     f"{_cost_cells(r)} |")
     lines += ["", "With 12 training objects there are no others: that row scores all 12, each seen in training "
               "(in new layouts and orders)."]
     if multi is None:

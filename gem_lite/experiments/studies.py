@@ -53,7 +53,7 @@ class StudyConfig(ConfigBase):
     episode of it would repeat the first); object_episodes: per object cell (36 = each of 9 unseen
     objects 4 times at n_train = 3). val_demos: ``Cell``'s. steps: half of Table I's 800, a cost cap
     and not a tuned setting: at 400 the 48 cells took 3.4 CPU h (``results/README.md``; 800 steps
-    roughly doubles the training part), and Table I's GEM cells kept step 200 or 400 on val.
+    would about double the training part, which is linear in steps), and Table I's GEM cells kept step 200 or 400 on val.
     multi_table_episodes: two-table test episodes on ``tables`` tables (its model is Table I's cell,
     800 steps)."""
 
@@ -119,7 +119,7 @@ def _mean(rewards: list[float]) -> float | None:
     return 100.0 * float(np.mean(rewards)) if rewards else None
 
 
-def _cost(row: dict, record: dict) -> None:
+def _add_cost(row: dict, record: dict) -> None:
     """Add a record's CPU seconds, torch threads and load averages to a curve row."""
     row["cpu_s"] = row.get("cpu_s", 0.0) + cell_cpu_s(record)
     m = record["machine"]
@@ -139,7 +139,7 @@ def spatial_curve(records: dict[str, dict], config: StudyConfig | None = StudyCo
         row = rows.setdefault((cell.model, axis, n), {"model": cell.model, "axis": axis, "poses": n,
                                                       "seen": [], "unseen": [], "cells": 0})
         row["cells"] += 1
-        _cost(row, record)
+        _add_cost(row, record)
         seen = set(seen_poses(variant))
         for ep in record["episodes"]:
             row["seen" if pose_index(variant, ep["seed"], "test") in seen else "unseen"].append(ep["reward"])
@@ -156,7 +156,7 @@ def object_curve(records: dict[str, dict], config: StudyConfig | None = StudyCon
         n = int(cell.train_tasks[0][len(OBJECTS) + 1:].split("-")[0][1:])
         row = rows.setdefault((cell.model, n), {"model": cell.model, "objects": n, "rewards": [], "cells": 0})
         row["cells"] += 1
-        _cost(row, record)
+        _add_cost(row, record)
         row["rewards"] += [ep["reward"] for ep in record["episodes"]]
     return [{**{k: v for k, v in r.items() if k != "rewards"}, "episodes": len(r["rewards"]),
              "score": _mean(r["rewards"])} for r in rows.values()]
