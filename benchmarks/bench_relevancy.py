@@ -36,7 +36,7 @@ import torch
 from gem_lite.clip.backends import BACKENDS, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.relevancy.metrics import argmax_on_target
+from gem_lite.relevancy.metrics import argmax_on_target, role_targets
 from gem_lite.relevancy_report import oracle_database
 from gem_lite.sim import TASKS
 from gem_lite.sim.env import Environment
@@ -112,13 +112,13 @@ def score_scene(ex: RelevancyExtractor, obs, info, goals) -> tuple[dict[str, tup
     for name in MAPS:
         multi = name.startswith("multi")
         row = []
-        for pm, bodies in ((maps.pick, info["pick_bodies"]), (maps.place, info["place_bodies"])):
+        for pm, (bodies, outline) in zip((maps.pick, maps.place), role_targets(info)):
             if multi:
                 m = pm.fused if name.endswith("fused") else pm.textual
             else:
                 alt = ex.phrase_maps(obs, pm.phrase, multi_view=False)
                 m = alt.fused if name.endswith("fused") else alt.textual
-            row.append(argmax_on_target(m, seg, bodies)[1])
+            row.append(argmax_on_target(m, seg, bodies, outline)[1])
         hits[name] = tuple(row)
     return hits, seconds
 

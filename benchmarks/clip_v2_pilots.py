@@ -43,7 +43,8 @@ def pilots(steps: int) -> dict[str, PretrainConfig]:
     p4 = replace(p3, crops=CropConfig(rotate=True, brightness=0.1))
     return {"P0 v1 recipe (32 px)": base, "P1 48 px": p1, "P2 48 px + balanced kinds": p2,
             "P3 P2 + lookalikes 0.3 + 2 captions": p3, "P4 P3 + any-angle turns + lighting 0.1 (v2)": p4,
-            "P5 v1 recipe (32 px) + P4's data changes": replace(p4, model="tiny-sim")}
+            "P5 v1 recipe (32 px) + P4's data changes": replace(p4, model="tiny-sim"),
+            "P7 P4 with a ResNet tower (48 px, width 24; v3)": replace(p4, model="tiny-sim-v3")}
 
 
 def cached_pool(n: int, seed: int, scenes: SceneConfig, first: int, cache: Path):

@@ -142,6 +142,9 @@ def cmd_evaluate(args) -> None:
 
 
 def cmd_benchmark(args) -> None:
+    from dataclasses import replace
+
+    from .clip.backends import DEFAULT_BACKEND
     from .experiments import pool
     from .experiments.cells import priorities, table_cells
     from .experiments.multi_table import run_multi_table
@@ -155,6 +158,11 @@ def cmd_benchmark(args) -> None:
         raise InputError("give --table 1, 3 or 5 or --study spatial, objects or multi-table (the cells to run), "
                          "or --report (the page from the records)")
     cells = table_cells(args.table, args.only_priority) if args.study is None else study_cells(args.study)
+    if args.backend != DEFAULT_BACKEND:  # another CLIP: other cells (the backend is in their names)
+        if args.study == "multi-table":
+            raise InputError("--backend is not supported with --study multi-table (its one cell uses the default "
+                             f"{DEFAULT_BACKEND}); leave --backend out")
+        cells = [replace(cell, backend=args.backend) for cell in cells]
     what = f"Table {args.table}" if args.study is None else f"the {args.study} study"
     if args.dry_run:
         records = load_records(args.results)
@@ -308,6 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="submitit's cluster (default: Slurm when sbatch is found, else local)")
     p.add_argument("--partition", default=None, help="Slurm partition (--engine submitit)")
     p.add_argument("--timeout-min", type=int, default=240, help="time limit of one cell job (--engine submitit)")
+    p.add_argument("--backend", default=DEFAULT_BACKEND,
+                   help=f"the CLIP behind every cell's relevancy maps (default {DEFAULT_BACKEND}; the page reports "
+                        "the default's cells)")
     p.add_argument("--dry-run", action="store_true", help="list the cells, run nothing")
     p.add_argument("--report", action="store_true", help="regenerate RESULTS/README.md and figures from the records")
     p.add_argument("--results", default="results", help="records go to RESULTS/cells/")

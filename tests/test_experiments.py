@@ -293,3 +293,16 @@ def test_the_command_lists_cells_and_refuses_a_missing_table(capsys):
     assert "6 cells of Table 3" in out and "no-steerable-kernel" in out and "_d100_" not in out
     assert main(["benchmark"]) == 2
     assert "give --table 1, 3 or 5" in capsys.readouterr().err
+
+
+def test_the_command_runs_a_table_with_another_clip_as_other_cells(capsys):
+    from gem_lite.cli import main
+
+    def names(*extra):
+        assert main(["benchmark", "--table", "5", "--dry-run", *extra]) == 0
+        return {line.split()[1] for line in capsys.readouterr().out.splitlines() if line.startswith("P")}
+
+    default, other = names(), names("--backend", "tiny-sim-v2")
+    assert len(default) == len(other) > 0 and not default & other  # the backend is in every cell's name
+    assert main(["benchmark", "--study", "multi-table", "--backend", "tiny-sim-v2"]) == 2
+    assert "--backend is not supported with --study multi-table" in capsys.readouterr().err

@@ -67,3 +67,51 @@ def test_hit_rates_counts_on_target_argmaxes(env, backend):
                          for phrase, bodies in ((s.goals.pick, s.info["pick_bodies"]),
                                                 (s.goals.place, s.info["place_bodies"]))] for s in scenes_], 0)
     assert metrics.hit_rates(extractor, scenes_, "textual") == (expected[0], expected[1])
+
+
+# ---- outline targets: the area a zone's line encloses ----------------------
+def _outline_scene(size: int = 40, side: int = 20, width: int = 2, angle: float = 0.3):
+    """(size, size) segmentation: body 7 is a rotated square outline of ``side`` cells, the rest table (0)."""
+    rows, cols = np.indices((size, size), dtype=float) - size / 2
+    c, s = np.cos(angle), np.sin(angle)
+    a, b = np.abs(c * rows + s * cols), np.abs(-s * rows + c * cols)  # the square's own axes
+    edge = (np.maximum(a, b) <= side / 2) & (np.maximum(a, b) > side / 2 - width)
+    return np.where(edge, 7, 0)
+
+
+def _peak(shape, u, v):
+    m = np.zeros(shape)
+    m[u, v] = 1.0
+    return m
+
+
+def test_an_argmax_inside_an_outline_counts_only_when_the_target_is_an_outline():
+    seg = _outline_scene()
+    centre, corner = _peak(seg.shape, 20, 20), _peak(seg.shape, 2, 2)
+    assert seg[20, 20] == 0  # the centre is table: the line alone does not hold it
+    assert argmax_on_target(centre, seg, [7], outline=True)[1]
+    assert not argmax_on_target(centre, seg, [7])[1]                # mutation control: the line only
+    assert not argmax_on_target(corner, seg, [7], outline=True)[1]  # outside the square: a miss either way
+    assert not argmax_on_target(centre, seg, [8], outline=True)[1]  # another body's outline
+
+
+def test_enclosed_area_is_the_filled_rotated_square():
+    seg = _outline_scene(angle=0.3)
+    area = metrics.enclosed_area(seg == 7)
+    assert area[seg == 7].all()
+    filled = _outline_scene(width=20, angle=0.3) == 7  # the same square drawn solid
+    assert abs(int(area.sum()) - int(filled.sum())) <= 0.05 * filled.sum(), (area.sum(), filled.sum())
+    assert not area[0, 0] and not area[39, 39]
+
+
+@pytest.mark.parametrize("task, outline", [("separating-piles-seen-colors", True), ("align-rope", True),
+                                           (TASK, False)])
+def test_env_marks_outline_targets_and_their_centre_is_on_target(env, task, outline):
+    obs, info = env.reset(task, 10001, "test")
+    assert info["place_outline"] is outline
+    seg = obs.top_down.segmentation
+    body = seg == info["place_bodies"][0]
+    u, v = np.round(np.argwhere(body).mean(0)).astype(int)  # the first target's centre cell
+    if outline:
+        assert not body[u, v]  # an outline's centre is not on its line ...
+    assert argmax_on_target(_peak(seg.shape, u, v), seg, info["place_bodies"], info["place_outline"])[1]

@@ -41,6 +41,7 @@ OPENAI_MEAN = (0.48145466, 0.4578275, 0.40821073)
 OPENAI_STD = (0.26862954, 0.26130258, 0.27577711)
 TINY_SIM_CHECKPOINT = ASSETS_DIR / "tiny_sim_clip.pt"
 TINY_SIM_V2_CHECKPOINT = ASSETS_DIR / "tiny_sim_v2_clip.pt"
+TINY_SIM_V3_CHECKPOINT = ASSETS_DIR / "tiny_sim_v3_clip.pt"
 
 
 class BackendUnavailableError(StateError):
@@ -81,6 +82,11 @@ BACKENDS: dict[str, BackendSpec] = {
         "tiny-sim v2: 48 px input, trained by `gem-lite clip-pretrain --model tiny-sim-v2` (balanced kinds, "
         "lookalike negatives, two captions per crop, rotation and lighting augmentation)",
         negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_V2_CHECKPOINT),
+    "tiny-sim-v3": BackendSpec(
+        "tiny-sim-v3", "tiny-sim-v3", None,
+        "tiny-sim v3: v2's data recipe with a small ResNet image tower (48 px), trained by "
+        "`gem-lite clip-pretrain --model tiny-sim-v3`",
+        negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_V3_CHECKPOINT),
     "ViT-B-32/openai": BackendSpec(
         "ViT-B-32/openai", "ViT-B-32-quickgelu", "openai",
         "OpenAI CLIP ViT-B/32 (QuickGELU as trained); ~600 MB, needs one online download"),

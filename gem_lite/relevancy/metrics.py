@@ -1,7 +1,9 @@
 """How often a relevancy map points at the named object: the hit-rate metrics of paper Sec. III-A.
 
 A map "hits" when its argmax cell lies on a body the phrase names (the top-down segmentation and
-the env's ``info['pick_bodies']`` / ``info['place_bodies']``).
+the env's ``info['pick_bodies']`` / ``info['place_bodies']``). Where those bodies are outlines
+(``info['place_outline']``: separating-piles' zone squares, align-rope's square), the area they
+enclose counts too: the phrase "the blue square" names where the pile goes, not the 6 mm line.
 
 | function | notebook | what it measures |
 |---|---|---|
@@ -41,27 +43,68 @@ class Scene:
         return int(self.info["seed"])
 
 
-def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies) -> tuple[tuple[int, int], bool]:
+def enclosed_area(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the convex hull of ``mask``'s cells, filled (an outline square -> the square)."""
+    pts = np.argwhere(mask).astype(float)  # (N, 2) cell centres (row, column)
+    if len(pts) < 3:
+        return mask.copy()
+    hull = _convex_hull(pts)
+    if len(hull) < 3:
+        return mask.copy()
+    rows, cols = np.indices(mask.shape, dtype=float)
+    inside = np.ones(mask.shape, bool)
+    for a, b in zip(hull, np.roll(hull, -1, axis=0)):  # counter-clockwise: on or left of every edge
+        inside &= (b[0] - a[0]) * (cols - a[1]) - (b[1] - a[1]) * (rows - a[0]) >= -1e-9
+    return inside | mask
+
+
+def _convex_hull(pts: np.ndarray) -> np.ndarray:
+    """(N, 2) points -> (M, 2) hull vertices in counter-clockwise order (Andrew's monotone chain)."""
+    pts = np.unique(pts, axis=0)  # sorted by row, then column
+
+    def half(points):
+        chain: list[np.ndarray] = []
+        for q in points:
+            while len(chain) >= 2 and np.cross(chain[-1] - chain[-2], q - chain[-2]) <= 0:
+                chain.pop()
+            chain.append(q)
+        return chain[:-1]
+
+    return np.asarray(half(pts) + half(pts[::-1]))
+
+
+def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
+                     outline: bool = False) -> tuple[tuple[int, int], bool]:
     """((row u, column v) of the map's argmax, whether the top-down segmentation there is in ``bodies``).
 
     A cell no camera saw has segmentation -1 (pinholes at 240 x 320 views); there the 3 x 3
-    neighbourhood decides, so a hole inside the target does not count as a miss.
+    neighbourhood decides, so a hole inside the target does not count as a miss. outline: the
+    bodies are outlines (``info['place_outline']``); the area they enclose (``enclosed_area``) is
+    on target too.
     """
     u, v = np.unravel_index(int(np.argmax(relevancy)), relevancy.shape)
-    bodies = [int(b) for b in bodies]
-    label = segmentation[u, v]
-    if label == -1:
-        label = segmentation[max(u - 1, 0):u + 2, max(v - 1, 0):v + 2]
-    return (int(u), int(v)), bool(np.isin(label, bodies).any())
+    target = np.isin(segmentation, [int(b) for b in bodies])
+    if outline:
+        target = enclosed_area(target)
+    hit = target[u, v] if segmentation[u, v] != -1 else target[max(u - 1, 0):u + 2, max(v - 1, 0):v + 2].any()
+    return (int(u), int(v)), bool(hit)
 
 
-def scene_targets(info: dict, pick: str, place: str) -> dict:
-    """Ground-truth bodies per role, for the phrases asked about: the env's ``pick_bodies`` /
-    ``place_bodies`` name the objects of the scene's own instruction, so a role whose phrase differs
-    from that instruction's has no known target (None) and is not scored."""
+def role_targets(info: dict) -> tuple[tuple[list, bool], tuple[list, bool]]:
+    """((pick bodies, outline), (place bodies, outline)) of the env's info, the arguments of
+    ``argmax_on_target`` for the pick and the place map (pick targets are never outlines)."""
+    return (info["pick_bodies"], False), (info["place_bodies"], bool(info.get("place_outline", False)))
+
+
+def scene_targets(info: dict, pick: str, place: str) -> dict[str, tuple[list | None, bool]]:
+    """Ground truth per role, for the phrases asked about: {role: (bodies, outline)} as
+    ``role_targets`` gives them. The env's bodies name the objects of the scene's own instruction,
+    so a role whose phrase differs from that instruction's has no known target (None) and is not
+    scored."""
     own = parse_instruction(info["instruction"])
-    return {"pick": info["pick_bodies"] if pick == own.pick else None,
-            "place": info["place_bodies"] if place == own.place else None}
+    (pick_bodies, _), (place_bodies, outline) = role_targets(info)
+    return {"pick": (pick_bodies if pick == own.pick else None, False),
+            "place": (place_bodies if place == own.place else None, outline)}
 
 
 def score_maps(maps: RelevancyMaps, obs, info: dict) -> dict:
@@ -71,7 +114,7 @@ def score_maps(maps: RelevancyMaps, obs, info: dict) -> dict:
     targets = scene_targets(info, maps.pick.phrase, maps.place.phrase)
     out = {}
     for role, pm in (("pick", maps.pick), ("place", maps.place)):
-        bodies = targets[role]
+        bodies, outline = targets[role]
         entry = {"phrase": pm.phrase, "target_bodies": None if bodies is None else [int(b) for b in bodies],
                  "retrieved": None if pm.retrieval is None else asdict(pm.retrieval)}
         for kind in ("textual", "visual", "fused"):
@@ -79,7 +122,7 @@ def score_maps(maps: RelevancyMaps, obs, info: dict) -> dict:
             if m is None:
                 entry[kind] = None
                 continue
-            pixel, hit = argmax_on_target(m, seg, bodies or [])
+            pixel, hit = argmax_on_target(m, seg, bodies or [], outline)
             entry[kind] = {"argmax": list(pixel), "on_target": hit if bodies is not None else None}
         out[role] = entry
     return out
@@ -97,9 +140,9 @@ def hit_rates(extractor: RelevancyExtractor, scenes_: Sequence[Scene], kind: str
     hits = []
     for s in scenes_:
         row = []
-        for phrase, bodies in ((s.goals.pick, s.info["pick_bodies"]), (s.goals.place, s.info["place_bodies"])):
+        for phrase, (bodies, outline) in zip((s.goals.pick, s.goals.place), role_targets(s.info)):
             m = getattr(extractor.phrase_maps(s.obs, phrase, multi_view), kind)
-            row.append(False if m is None else argmax_on_target(m, s.obs.top_down.segmentation, bodies)[1])
+            row.append(False if m is None else argmax_on_target(m, s.obs.top_down.segmentation, bodies, outline)[1])
         hits.append(row)
     if not hits:
         raise InputError("no scenes given")
@@ -131,14 +174,13 @@ def ratio_sweep(extractor: RelevancyExtractor, scenes_: Sequence[Scene], ratios:
     hits = np.zeros((len(ratios), 2))
     found = []
     for s in scenes_:
-        for role, (phrase, bodies) in enumerate(((s.goals.pick, s.info["pick_bodies"]),
-                                                 (s.goals.place, s.info["place_bodies"]))):
+        for role, (phrase, (bodies, outline)) in enumerate(zip((s.goals.pick, s.goals.place), role_targets(s.info))):
             textual = extractor.textual_map(s.obs, phrase, multi_view)
             visual, _ = extractor.visual_map(s.obs, phrase)
             found.append((phrase, visual is not None))
             for j, w in enumerate(ratios):
                 fused = fuse_relevancy(textual, visual, float(w))
-                hits[j, role] += argmax_on_target(fused, s.obs.top_down.segmentation, bodies)[1]
+                hits[j, role] += argmax_on_target(fused, s.obs.top_down.segmentation, bodies, outline)[1]
     n = max(len(scenes_), 1)
     rate = float(np.mean([hit for _, hit in found])) if found else float("nan")
     return SweepResult(ratios, hits[:, 0] / n, hits[:, 1] / n, rate, tuple(found))
@@ -169,5 +211,5 @@ def best_matches(database: CropDatabase, backend, queries: Sequence[str], thresh
     return out
 
 
-__all__ = ["Match", "Scene", "SweepResult", "argmax_on_target", "best_matches", "hit_rates", "ratio_sweep",
+__all__ = ["Match", "Scene", "SweepResult", "argmax_on_target", "best_matches", "enclosed_area", "role_targets", "hit_rates", "ratio_sweep",
            "scene_targets", "score_maps"]

@@ -27,7 +27,7 @@ import math
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -97,7 +97,12 @@ V2 = PretrainConfig(model="tiny-sim-v2", steps=2000, scenes=SceneConfig(balance=
 """tiny-sim v2's recipe, chosen by 400-step pilots on val scenes (``benchmarks/clip_v2_pilots.md``):
 the 48 px input and lookalike neighbours with two captions helped; the any-angle turns and lighting
 tied. One full run (``assets/tiny_sim_v2_clip.pt``) is about 24 CPU-min at one thread on a free core."""
-PRESETS: dict[str, PretrainConfig] = {tiny_clip.MODEL_NAME: PretrainConfig(), "tiny-sim-v2": V2}
+V3 = replace(V2, model="tiny-sim-v3", steps=4000)
+"""tiny-sim v3: v2's data recipe with a small ResNet image tower (open_clip's ``ModifiedResNet``,
+48 px, width 24, one block per stage) instead of the ViT, and twice the steps. The 400-step pilots
+(``benchmarks/clip_v2_pilots.md``) put it at 22.0 / 25.6 % on val crops against the ViT's 14.3 / 18.6
+for less CPU per step (0.59 vs 0.67 CPU-s)."""
+PRESETS: dict[str, PretrainConfig] = {tiny_clip.MODEL_NAME: PretrainConfig(), "tiny-sim-v2": V2, "tiny-sim-v3": V3}
 """``gem-lite clip-pretrain --model NAME`` starts from ``PRESETS[NAME]``; other flags override it."""
 
 

@@ -83,5 +83,5 @@ class AlignRope(Task):
             targets=tuple(Target((float(x), float(y), 0.001)) for x, y in targets),
             matches=np.eye(N_BEADS, dtype=bool) | np.eye(N_BEADS, dtype=bool)[::-1],
             instruction=self.template.format(direction=direction), target_bodies=(square,),
-            replace=False, rotations=False)]
+            target_outline=True, replace=False, rotations=False)]
         self.direction = direction

@@ -10,7 +10,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ...errors import InputError
-from ...relevancy.metrics import argmax_on_target, scene_targets
+from ...relevancy.metrics import argmax_on_target, enclosed_area, scene_targets
 from .style import (HIT_COLOUR, MISS_COLOUR, NEUTRAL_COLOUR, TARGET_COLOUR, TOP_DOWN_ORIGIN, _clean, _numpy, _plt,
                     show_top_down)
 
@@ -229,8 +229,10 @@ def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
     show_top_down(axes[0, 3], obs.top_down.colormap)
     axes[0, 3].set_title("top-down colormap")
     targets = scene_targets(info, maps.pick.phrase, maps.place.phrase)
-    for row, pm, bodies in zip(axes[1:], (maps.pick, maps.place), (targets["pick"], targets["place"])):
+    for row, pm, role in zip(axes[1:], (maps.pick, maps.place), ("pick", "place")):
+        bodies, outline = targets[role]
         target = np.isin(seg, list(bodies or []))
+        target = enclosed_area(target) if outline else target
         panels = [("textual (Eq. 1)", pm.textual), ("visual (Eqs. 2-3)", pm.visual), ("fused", pm.fused)]
         show_top_down(row[0], obs.top_down.colormap)
         row[0].contour(target, levels=[0.5], colors="white", linewidths=1)
@@ -242,7 +244,7 @@ def plot_scene_relevancy(obs, maps, info: dict, title: str = ""):
                 continue
             show_top_down(ax, m, vmin=0, vmax=1, cmap="viridis")
             ax.contour(target, levels=[0.5], colors="white", linewidths=1)
-            (u, v), hit = argmax_on_target(m, seg, bodies or [])
+            (u, v), hit = argmax_on_target(m, seg, bodies or [], outline)
             if bodies is None:  # another phrase than the scene's: no ground truth to score against
                 ax.plot(v, u, "x", color=NEUTRAL_COLOUR, ms=12, mew=3)
                 ax.set_title(f"{name}: not scored")
