@@ -1,6 +1,6 @@
-"""tiny-sim v2: its own registered architecture beside v1, the v2 recipe's data pipeline (balanced
-kinds, lookalike neighbours, several captions per crop, any-angle turns, lighting), deterministic
-tiny-budget training and exact resume."""
+"""tiny-sim v2 and v3: their own registered architectures beside v1, the v2 recipe's data pipeline
+(balanced kinds, lookalike neighbours, several captions per crop, any-angle turns, lighting; v3 keeps
+it with a ResNet image tower), deterministic tiny-budget training and exact resume."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -23,6 +23,8 @@ from gem_lite.errors import DataError
 MEAN, STD = (0.5,) * 3, (0.25,) * 3
 TINY = replace(pretrain.V2, steps=4, warmup=2, batch_size=12, n_scenes=2, n_eval_scenes=1, checkpoint_every=2)
 """The v2 recipe on a tiny budget (2 scenes, 4 steps of 12 crops x 2 captions)."""
+NEW = pytest.mark.parametrize("name", ["tiny-sim-v2", "tiny-sim-v3"])
+"""The architectures after v1 (v3: open_clip's ModifiedResNet image tower, with BatchNorm buffers)."""
 
 
 @pytest.fixture(scope="module")
@@ -39,22 +41,33 @@ def _assert_same(a: dict, b: dict) -> None:
         assert torch.equal(a[k], b[k]), k
 
 
-def test_v2_is_a_registered_open_clip_model_beside_v1(tmp_path):
+@NEW
+def test_each_is_a_registered_open_clip_model_beside_v1(tmp_path, name):
     import open_clip
 
-    assert set(tiny_clip.model_names()) >= {"tiny-sim", "tiny-sim-v2"}
-    backend = load_backend("tiny-sim-v2", "cpu", pretrained=False)
+    assert set(tiny_clip.model_names()) >= {"tiny-sim", "tiny-sim-v2", "tiny-sim-v3"}
+    backend = load_backend(name, "cpu", pretrained=False)
     assert isinstance(backend.model, open_clip.CLIP) and backend.image_size == 48
-    assert tiny_clip.model_config("tiny-sim-v2")["vision_cfg"]["image_size"] == 48
+    assert tiny_clip.model_config(name)["vision_cfg"]["image_size"] == 48
     assert tiny_clip.model_config("tiny-sim")["vision_cfg"]["image_size"] == 32  # v1 untouched
     assert backend.tokenizer.context_length == 16
     assert backend.encode_images(np.zeros((2, 40, 40, 3), np.uint8)).shape == (2, 128)
-    path = tiny_clip.save(tmp_path / "v2.pt", backend.model, vocabulary=vocabulary(), table_seed=0, meta={},
-                          name="tiny-sim-v2")
+    path = tiny_clip.save(tmp_path / "new.pt", backend.model, vocabulary=vocabulary(), table_seed=0, meta={},
+                          name=name)
     ckpt = torch.load(path, weights_only=True)
-    assert ckpt["model_name"] == "tiny-sim-v2" and ckpt["model_cfg"] == tiny_clip.model_config("tiny-sim-v2")
-    loaded = load_backend("tiny-sim-v2", "cpu", checkpoint=str(path))
+    assert ckpt["model_name"] == name and ckpt["model_cfg"] == tiny_clip.model_config(name)
+    loaded = load_backend(name, "cpu", checkpoint=str(path))
     assert loaded.image_size == 48 and loaded.known_words == frozenset(vocabulary())
+    crops = np.random.default_rng(0).integers(0, 256, (3, 48, 48, 3), dtype=np.uint8)
+    # fp16 storage: the reloaded model embeds crops as the saved one did (BatchNorm statistics included)
+    assert torch.allclose(loaded.encode_images(crops), backend.encode_images(crops), atol=5e-3)
+
+
+def test_v3_has_a_resnet_image_tower():
+    from open_clip.modified_resnet import ModifiedResNet
+
+    assert isinstance(tiny_clip.create(0, 0, "tiny-sim-v3").visual, ModifiedResNet)
+    assert pretrain.PRESETS["tiny-sim-v3"] == replace(pretrain.V2, model="tiny-sim-v3", steps=pretrain.V3.steps)
 
 
 def test_each_version_refuses_the_other_and_unknown_names(tmp_path):
@@ -68,7 +81,7 @@ def test_each_version_refuses_the_other_and_unknown_names(tmp_path):
     ckpt = torch.load(v2, weights_only=True)
     ckpt["model_name"] = "tiny-sim-v9"
     torch.save(ckpt, tmp_path / "v9.pt")
-    with pytest.raises(CheckpointMismatchError, match=r"'tiny-sim-v9'.*known: tiny-sim, tiny-sim-v2"):
+    with pytest.raises(CheckpointMismatchError, match=r"'tiny-sim-v9'.*known: tiny-sim, tiny-sim-v2, tiny-sim-v3"):
         tiny_clip.load(tmp_path / "v9.pt", name="tiny-sim-v2")
     assert load_backend("tiny-sim", "cpu").image_size == 32  # the bundled v1 still loads as v1
 
@@ -143,26 +156,30 @@ def test_rotate_crops_turns_the_central_part():
     assert (turned - ref).abs().mean() > 0.2
 
 
-def test_tiny_budget_pretrain_is_deterministic_from_its_seed(tmp_path):
+@NEW
+def test_tiny_budget_pretrain_is_deterministic_from_its_seed(tmp_path, name):
     """The clip-pretrain entry point twice with one seed writes the same weights; another seed not."""
+    cfg = replace(TINY, model=name)
     metas, states = [], []
     for run in ("a", "b"):
-        metas.append(pretrain.pretrain(TINY, out=tmp_path / run / "v2.pt", progress=False))
-        states.append(torch.load(tmp_path / run / "v2.pt", weights_only=True))
-        assert not pretrain.state_path(tmp_path / run / "v2.pt").exists()  # a finished run leaves no resume file
+        metas.append(pretrain.pretrain(cfg, out=tmp_path / run / "new.pt", progress=False))
+        states.append(torch.load(tmp_path / run / "new.pt", weights_only=True))
+        assert not pretrain.state_path(tmp_path / run / "new.pt").exists()  # a finished run leaves no resume file
     _assert_same(states[0]["state_dict"], states[1]["state_dict"])
     assert torch.equal(states[0]["token_rows"], states[1]["token_rows"])
-    assert metas[0]["steps_done"] == 4 and metas[0]["model_name"] == "tiny-sim-v2" == states[0]["model_name"]
-    pretrain.pretrain(replace(TINY, seed=2), out=tmp_path / "c" / "v2.pt", progress=False)
-    other = torch.load(tmp_path / "c" / "v2.pt", weights_only=True)
-    assert not torch.equal(other["state_dict"]["visual.proj"], states[0]["state_dict"]["visual.proj"])
-    card = (tmp_path / "a" / "v2_MODEL_CARD.md").read_text()
-    assert "# Model card: tiny-sim-v2" in card and "--model tiny-sim-v2" in card and "any-angle turns" in card
+    assert metas[0]["steps_done"] == 4 and metas[0]["model_name"] == name == states[0]["model_name"]
+    pretrain.pretrain(replace(cfg, seed=2), out=tmp_path / "c" / "new.pt", progress=False)
+    other = torch.load(tmp_path / "c" / "new.pt", weights_only=True)["state_dict"]
+    assert any(not torch.equal(other[k], v) for k, v in states[0]["state_dict"].items())
+    card = (tmp_path / "a" / "new_MODEL_CARD.md").read_text()
+    assert f"# Model card: {name}" in card and f"--model {name}" in card and "any-angle turns" in card
 
 
-def test_interrupted_run_resumes_to_the_same_weights(pool, tmp_path, monkeypatch):
-    full = tiny_clip.create(0, 0, "tiny-sim-v2")
-    pretrain.train(full, pool, TINY, progress=False)
+@NEW
+def test_interrupted_run_resumes_to_the_same_weights(pool, tmp_path, monkeypatch, name):
+    cfg = replace(TINY, model=name)
+    full = tiny_clip.create(0, 0, name)
+    pretrain.train(full, pool, cfg, progress=False)
 
     calls = {"n": 0}
     real = pretrain.sample_batch
@@ -173,18 +190,18 @@ def test_interrupted_run_resumes_to_the_same_weights(pool, tmp_path, monkeypatch
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
-    state = pretrain.state_path(tmp_path / "v2.pt")
+    state = pretrain.state_path(tmp_path / "new.pt")
     monkeypatch.setattr(pretrain, "sample_batch", interrupt_at_step_4)
-    model = tiny_clip.create(0, 0, "tiny-sim-v2")
+    model = tiny_clip.create(0, 0, name)
     with pytest.raises(KeyboardInterrupt):
-        pretrain.train(model, pool, TINY, progress=False, resume=state)
+        pretrain.train(model, pool, cfg, progress=False, resume=state)
     assert torch.load(state, weights_only=True)["step"] == 3
     monkeypatch.setattr(pretrain, "sample_batch", real)
     with pytest.raises(DataError, match="another config"):
-        pretrain.train(tiny_clip.create(0, 0, "tiny-sim-v2"), pool, replace(TINY, lr=1e-3), progress=False,
+        pretrain.train(tiny_clip.create(0, 0, name), pool, replace(cfg, lr=1e-3), progress=False,
                        resume=state)
-    resumed = tiny_clip.create(0, 0, "tiny-sim-v2")  # fresh weights: all state comes from the file
-    log = pretrain.train(resumed, pool, TINY, progress=False, resume=state)
+    resumed = tiny_clip.create(0, 0, name)  # fresh weights: all state comes from the file
+    log = pretrain.train(resumed, pool, cfg, progress=False, resume=state)
     assert log["resumed_from_step"] == 3 and log["steps_done"] == 4
     _assert_same(_weights(full), _weights(resumed))
 

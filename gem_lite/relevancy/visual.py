@@ -39,7 +39,7 @@ from ..errors import InputError
 from .textual import PatchEmbeddings, _to_numpy, patch_scores
 from .patches import unpatchify
 
-RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.983}
+RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.983, "tiny-sim-v3": 0.99}
 """tau per backend name (Eq. 2). tiny-sim (bundled 32 px checkpoint, 313 classes), against the 42
 keys "{colour} {block|bowl|ring|mug|box|square}" of the train colours: every paraphrase ("the red
 block", "a red bowl", "the red boxes") retrieves its own key with cosine >= 0.9891 (>= 0.9924 with

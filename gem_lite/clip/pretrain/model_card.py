@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ...io import atomic_write_bytes
 from ...sim.shapes import SHAPE_NAMES
-from ..tiny_clip import model_config
+from ..tiny_clip import create, model_config
 from .data import COLOR_NAMES, N_CLASSES, OBJECT_KINDS, UNSEEN_COLORS, eval_prompts, vocabulary
 
 
@@ -60,12 +60,31 @@ def _recipe_changes(cfg: dict) -> str:
     return ("\n- Changes from the v1 recipe: " + "; ".join(parts) + ".") if parts else ""
 
 
+def _image_tower(vision: dict) -> str:
+    """The image tower in words: a ViT's patches and layers or a ResNet's stages (open_clip's two kinds)."""
+    px = vision["image_size"]
+    if isinstance(vision["layers"], (list, tuple)):  # open_clip builds a ModifiedResNet from per-stage depths
+        return (f"ResNet (open_clip's `ModifiedResNet`: 3-conv stem, {len(vision['layers'])} stages of "
+                f"{'/'.join(map(str, vision['layers']))} bottleneck blocks, attention pooling), {px} x {px} input, "
+                f"width {vision['width']}")
+    patch = vision["patch_size"]
+    return (f"ViT, {px} x {px} input, patch {patch} ({(px // patch) ** 2} tokens), width {vision['width']}, "
+            f"{vision['layers']} layers")
+
+
+def _parameters(name: str) -> str:
+    model = create(name=name)
+    total = sum(p.numel() for p in model.parameters()) / 1e6
+    table = model.token_embedding.weight.numel() / 1e6
+    return f"{total:.1f} M parameters ({table:.1f} M in the token table, almost all untrained)"
+
+
 def render_card(meta: dict, checkpoint: Path) -> str:
     """Markdown text of the card for ``meta`` (as returned by ``train.pretrain``)."""
     cfg, m, e = meta["config"], meta["metrics"]["mixed"], meta["metrics"]["extractor"]
     name = meta.get("model_name", "tiny-sim")
     vision = model_config(name)["vision_cfg"]
-    px, patch = vision["image_size"], vision["patch_size"]
+    px = vision["image_size"]
     size_mb = checkpoint.stat().st_size / 1e6 if checkpoint.is_file() else float("nan")
     sha = hashlib.sha256(checkpoint.read_bytes()).hexdigest() if checkpoint.is_file() else "n/a"
     weakest = ", ".join(sorted(COLOR_NAMES, key=lambda c: m["colour/" + c])[:3])
@@ -95,8 +114,8 @@ tasks ({kinds}): {n_classes} classes, nothing else. It exists so that the releva
 backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
 
 ## Model
-- Image: ViT, {px} x {px} input, patch {patch} ({(px // patch) ** 2} tokens), width {vision['width']}, {vision['layers']} layers. Text: context 16 tokens, width 128,
-  3 layers. Joint embedding 128. 7.8 M parameters (6.3 M in the token table, almost all untrained).
+- Image: {_image_tower(vision)}. Text: context 16 tokens, width 128,
+  3 layers. Joint embedding 128. {_parameters(name)}.
 - File: fp16, {size_mb:.1f} MB, sha256 `{sha}`. The token-table rows training never touched are
   regenerated from `table_seed` = {cfg['table_seed']} instead of stored (see `clip/tiny_clip.py`).
 - Input normalisation: OpenAI CLIP mean/std; any crop is squashed to {px} x {px} (bilinear, antialiased).
