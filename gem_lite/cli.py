@@ -146,9 +146,9 @@ def cmd_benchmark(args) -> None:
 
     from .clip.backends import DEFAULT_BACKEND
     from .experiments import pool
-    from .experiments.cells import priorities, table_cells
+    from .experiments.cells import priorities, record_of, table_cells
     from .experiments.multi_table import run_multi_table
-    from .experiments.report import estimate_cpu_s, load_records, record_of, write_report
+    from .experiments.report import estimate_cpu_s, load_records, write_report
     from .experiments.studies import study_cells
 
     if args.report:
@@ -168,7 +168,7 @@ def cmd_benchmark(args) -> None:
         records = load_records(args.results)
         best = priorities()
         for cell in cells:
-            cost = "done" if record_of(records, cell) else f"~{estimate_cpu_s(cell, list(records.values())) / 3600:.1f} CPU h"
+            cost = "done" if record_of(records, cell, other_clip=False) else f"~{estimate_cpu_s(cell, list(records.values())) / 3600:.1f} CPU h"
             print(f"P{best.get(cell, '-')} {cell.name} ({cost}): {' '.join(cell.eval_tasks)}")
         print(f"{len(cells)} cells of {what}")
         return
@@ -347,22 +347,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_relevancy)
 
     d = PretrainConfig()
-    p = sub.add_parser("clip-pretrain", help="retrain the bundled tiny-sim CLIP from a seed (CPU, ~13 min)",
-                       description="Retrain tiny-sim from scratch on the kit's own renders (CPU); writes "
+    p = sub.add_parser("clip-pretrain", help="retrain a bundled tiny-sim CLIP from a seed (CPU, ~42 min for v3)",
+                       description="Retrain a tiny-sim from scratch on the kit's own renders (CPU); writes "
                                    "the fp16 checkpoint and its model card atomically. Interrupted or "
                                    "--minutes-capped runs resume when the same command is rerun.")
-    p.add_argument("--model", default="tiny-sim", choices=tuple(PRESETS),
-                   help="architecture and recipe (default tiny-sim, the bundled v1; tiny-sim-v2: 48 px, "
-                        "balanced kinds, lookalike negatives, two captions per crop, rotation / lighting)")
+    p.add_argument("--model", default=DEFAULT_BACKEND, choices=tuple(PRESETS),
+                   help=f"architecture and recipe (default {DEFAULT_BACKEND}, the bundled default: a ResNet at 48 px, "
+                        "balanced kinds, lookalike negatives, two captions per crop, rotation / lighting; "
+                        "tiny-sim-v2: the same with a ViT; tiny-sim: the first bundled model)")
     p.add_argument("--seed", type=SEED, default=None, help=f"seed of scenes, init and batches (default {d.seed})")
-    p.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps}; tiny-sim-v2 {PRESETS['tiny-sim-v2'].steps})")
+    p.add_argument("--steps", type=int, default=None, help="optimiser steps (default: the preset's, "
+                   + ", ".join(f"{k} {c.steps}" for k, c in PRESETS.items()) + ")")
     p.add_argument("--n-scenes", dest="n_scenes", type=int, default=None,
                    help=f"rendered training scenes (default {d.n_scenes})")
     p.add_argument("--threads", type=int, default=None, help=f"torch CPU threads (default {d.threads})")
     p.add_argument("--minutes", dest="max_minutes", type=float, default=None,
                    help="wall-clock cap on training; stops early (the card records it). Default: none")
-    p.add_argument("--out", default=None, help="checkpoint path (default assets/tiny_sim_clip.pt, v2: "
-                                               "assets/tiny_sim_v2_clip.pt); the model card and, until the run "
+    p.add_argument("--out", default=None, help="checkpoint path (default: the backend's, e.g. "
+                                               "assets/tiny_sim_v3_clip.pt); the model card and, until the run "
                                                "finishes, its resume file are written beside it")
     p.add_argument("--device", default="cpu", help="cpu (default, reproducible), cuda or auto")
     p.set_defaults(func=cmd_clip_pretrain)

@@ -1,4 +1,4 @@
-"""``gem-lite quickstart``: the kit's main job on embedded defaults (bundled tiny-sim CLIP, no
+"""``gem-lite quickstart``: the kit's main job on embedded defaults (bundled tiny-sim-v3 CLIP, no
 network, CPU).
 
     [1/4] collect 10 oracle demonstrations of put-block-in-bowl (seen colours, train seeds)

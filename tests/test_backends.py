@@ -15,7 +15,7 @@ import pytest
 import torch
 
 from gem_lite.clip import backends
-from gem_lite.clip.backends import BACKENDS, BackendUnavailableError, load_backend
+from gem_lite.clip.backends import BACKENDS, DEFAULT_BACKEND, BackendUnavailableError, load_backend
 
 
 @pytest.fixture
@@ -45,13 +45,14 @@ def test_registry_has_the_required_models():
     assert BACKENDS["ViT-B-16/laion2b_s34b_b88k"].model_name == "ViT-B-16"
     assert BACKENDS["RN50/openai"].model_name == "RN50-quickgelu"
     assert "tiny-sim" in BACKENDS and BACKENDS["tiny-sim-v2"].model_name == "tiny-sim-v2"
+    assert BACKENDS[DEFAULT_BACKEND].model_name == "tiny-sim-v3" and BACKENDS[DEFAULT_BACKEND].checkpoint.is_file()
     for spec in BACKENDS.values():  # every real tag is one open_clip knows
         if spec.tag is not None:
             assert spec.tag in open_clip.list_pretrained_tags_by_model(spec.model_name), spec.key
 
 
 def test_unknown_name_lists_the_valid_ones():
-    with pytest.raises(ValueError, match="valid names: tiny-sim, tiny-sim-v2, ViT-B-32/openai"):
+    with pytest.raises(ValueError, match="valid names: tiny-sim, tiny-sim-v2, tiny-sim-v3, ViT-B-32/openai"):
         load_backend("ViT-B-32")
 
 

@@ -9,10 +9,11 @@ import pytest
 
 from gem_lite.experiments import episodes as episodes_module
 from gem_lite.experiments import runner
-from gem_lite.experiments.cells import Cell, table_cells, table_entries
+from gem_lite.clip.backends import DEFAULT_BACKEND
+from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entries
 from gem_lite.experiments.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
-from gem_lite.experiments.report import report_markdown, score_interval, write_report
+from gem_lite.experiments.report import load_records, report_markdown, score_interval, write_report
 from gem_lite.experiments.runner import finished_record, record_path, run_cell
 from gem_lite.models import Ablation
 from gem_lite.sim.tasks import TASKS
@@ -236,9 +237,11 @@ def test_cells_through_the_local_pool_and_submitit_local_mode(tiny, tmp_path):
 
 
 # ----- the results page -------------------------------------------------------------------------------
-def synthetic_records(results: Path, rewards: list[float]) -> Cell:
-    """A record of Table I's GEM put-block-in-bowl cell (the fields the page reads), written by hand."""
+def synthetic_records(results: Path, rewards: list[float], backend: str | None = None) -> Cell:
+    """A record of Table I's GEM put-block-in-bowl cell (the fields the page reads), written by hand;
+    backend: made with another CLIP than the default."""
     cell = table_cells(1, 1)[0]
+    cell = replace(cell, backend=backend) if backend else cell
     episodes = [{"task": t, "seed": 10001 + 2 * i, "reward": r, "steps": 2, "cpu_s": 3.0, "wall_s": 3.0}
                 for t in cell.eval_tasks for i, r in enumerate(rewards)]
     record = {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())), "commit": "abc123",
@@ -259,13 +262,30 @@ def test_the_page_puts_ours_next_to_the_paper_and_is_reproducible(tmp_path):
     text = page.read_text()
     row = next(line for line in text.splitlines() if line.startswith(f"| {SEEN} | GEM |"))
     cells = [c.strip() for c in row.split("|")[1:-1]]
-    assert cells[2] == "75.0" and cells[4] == "4" and cells[5] == "94.0" and cells[7] == "-19.0"
+    assert cells[2] == "75.0" and cells[4] == "4" and cells[5] == DEFAULT_BACKEND
+    assert cells[6] == "94.0" and cells[8] == "-19.0"
     low, high = (float(x) for x in cells[3].split(" - "))
     assert 0 <= low < 75 < high <= 100
     assert "| 1 | 84 | 1 | 83 | 0.2 |" in text  # Table I: one cell run, 660 + 24 CPU seconds
     assert "`gem-lite benchmark --table 1 --only-priority 1 --workers 2`" in text
     synthetic_records(tmp_path, [1.0, 0.0, 1.0, 0.0])
     assert report_markdown({p.stem: json.loads(p.read_text()) for p in (tmp_path / "cells").glob("*.json")}) != text
+
+
+def test_a_cell_measured_with_an_earlier_clip_stays_on_the_page_named_and_left_to_run(tmp_path):
+    old = synthetic_records(tmp_path, [1.0, 0.0, 0.0, 0.0], backend="tiny-sim")
+    records = load_records(tmp_path)
+    cell = replace(old, backend=DEFAULT_BACKEND)
+    assert record_of(records, cell)["cell"]["backend"] == "tiny-sim"
+    assert record_of(records, cell, other_clip=False) is None  # mutation control: exact settings only
+    assert record_of(records, replace(cell, demos=20)) is None  # other settings than the CLIP: no record
+    text = write_report(tmp_path).read_text()
+    assert f"| {SEEN} | GEM | 25.0 |" in text and "| 4 | tiny-sim | 94.0 |" in text
+    assert "| 1 | 84 | 0 | 84 |" in text  # Table I: the old cell is still left to run with the default CLIP
+    synthetic_records(tmp_path, [1.0, 1.0, 1.0, 0.0])  # now with the default CLIP: that one is shown
+    text = write_report(tmp_path).read_text()
+    assert f"| {SEEN} | GEM | 75.0 |" in text and f"| 4 | {DEFAULT_BACKEND} | 94.0 |" in text
+    assert "| 1 | 84 | 1 | 83 |" in text
 
 
 def test_score_interval_is_a_bootstrap_inside_the_reward_range():

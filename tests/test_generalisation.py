@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from gem_lite.clip import tiny_clip
-from gem_lite.clip.backends import load_backend
+from gem_lite.clip.backends import DEFAULT_BACKEND, load_backend
 from gem_lite.errors import InputError
 from gem_lite.experiments.report import write_report
 from gem_lite.experiments.studies import object_curve, spatial_cells, spatial_curve, study_cells
@@ -176,7 +176,7 @@ def test_the_report_draws_the_study_curves_from_the_records(tmp_path):
     assert (tmp_path / "study_spatial.png").read_bytes().startswith(b"\x89PNG")
     assert (tmp_path / "study_objects.png").read_bytes().startswith(b"\x89PNG")
     assert "| GEM | rotations | 1 | 100.0 | 0.0 | 2 / 22 |" in text  # one pose seen twice, 11 unseen twice
-    assert "| GEM | rotations | 12 | 100.0 | - | 24 / 0 | 1.4 | 1 | 1.5-2.5 |" in text  # 85 CPU-s, from _record
+    assert f"| GEM | rotations | 12 | 100.0 | - | 24 / 0 | {DEFAULT_BACKEND} | 1.4 | 1 | 1.5-2.5 |" in text  # 85 CPU-s
     assert "Multi-table: not run yet." in text and "| spatial | 24 | 6 | 18 |" in text
 
 

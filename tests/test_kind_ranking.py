@@ -2,7 +2,15 @@
 kind first on a few fixed renders per task"): for every labelled body of a task's first test
 scenes, the extractor-sized top-down crop at its centre is scored against "the {kind}" for each
 kind in that scene; the body's own kind must rank first often enough. A random-init model of the
-same architecture is the mutation control: it must fall below the same bar."""
+same architecture is the mutation control: it falls below every bar.
+
+Tasks whose scene labels are not kind names are left out: separating-piles labels each of its 50
+small blocks "red block" (the CLIP knows them as a pile), towers-of-hanoi names the stand's parts
+by their side. The bars are the default backend's measured shares less about 0.1 (put-block-in-bowl
+1.00, packing-boxes-pairs 0.74, pick-object-part-in-box 1.00, assembling-kits-seq 0.80,
+packing-shapes 0.94; the random-init model 0.09-0.44; the first bundled model, tiny-sim, 0.40 on
+kits and 0.50 on packing-shapes).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -13,15 +21,13 @@ from gem_lite.clip.pretrain.data import COLOR_NAMES
 from gem_lite.relevancy.visual import crop_at
 
 SHADES = ("lightest", "lighter", "middle", "darker", "darkest", "brown")
-CROP = 32  # the extractor's top-down patch (RelevancyConfig.patch_size is 24 px; 32 is its best crop in training)
-BARS = {  # task: share of bodies whose own kind ranks first (measured with the default backend, minus a margin)
+CROP = 32  # px, top-down: the extractor-sized crop the pretraining evaluates (train.EXTRACTOR_CROPS)
+BARS = {  # task: share of bodies whose own kind must rank first
     "put-block-in-bowl-seen-colors": 0.9,
-    "packing-boxes-pairs-seen-colors": 0.7,
-    "towers-of-hanoi-seq-seen-colors": 0.7,
-    "separating-piles-seen-colors": 0.7,
-    "pick-object-part-in-box-seen-colors": 0.6,
-    "assembling-kits-seq-seen-colors": 0.3,
-    "packing-shapes": 0.3,
+    "packing-boxes-pairs-seen-colors": 0.6,
+    "pick-object-part-in-box-seen-colors": 0.9,
+    "assembling-kits-seq-seen-colors": 0.65,
+    "packing-shapes": 0.8,
 }
 
 
@@ -62,4 +68,4 @@ def test_a_kind_only_phrase_ranks_the_right_kind_first(env, backends, task):
     hits = ranking_hits(env, trained, task)
     assert len(hits) >= 6, f"{task}: only {len(hits)} labelled bodies in scenes with two kinds"
     assert np.mean(hits) >= BARS[task], (task, np.mean(hits), len(hits))
-    assert np.mean(ranking_hits(env, untrained, task)) < BARS[task] or BARS[task] < 0.5  # mutation control
+    assert np.mean(ranking_hits(env, untrained, task)) < BARS[task]  # mutation control: no training, no ranking

@@ -284,23 +284,27 @@ def test_database_round_trips_and_refuses_another_backend(obs, tmp_path):
         RelevancyExtractor(Other(), database=db)
 
 
-# ---------------------------------------------------------------- with the bundled tiny-sim --------
-def _tiny_sim():
-    from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
+# ---------------------------------------------------------------- with the bundled tiny-sims -------
+BUNDLED = pytest.mark.parametrize("name", ["tiny-sim", "tiny-sim-v3"])  # the first one and the default
 
-    if not TINY_SIM_CHECKPOINT.exists():
-        pytest.skip(f"no tiny-sim checkpoint at {TINY_SIM_CHECKPOINT} (run `gem-lite clip-pretrain`)")
+
+def _tiny_sim(name: str = "tiny-sim"):
+    from gem_lite.clip.backends import BACKENDS, load_backend
+
+    if not BACKENDS[name].checkpoint.exists():
+        pytest.skip(f"no {name} checkpoint at {BACKENDS[name].checkpoint} (run `gem-lite clip-pretrain --model {name}`)")
     import torch
 
     torch.set_num_threads(1)
-    return load_backend("tiny-sim", device="cpu")
+    return load_backend(name, device="cpu")
 
 
 TRAIN_COLOURS = ("blue", "red", "green", "yellow", "brown", "gray", "cyan")
 
 
-def test_tiny_sim_retrieval_top1_and_rejection():
-    backend = _tiny_sim()
+@BUNDLED
+def test_tiny_sim_retrieval_top1_and_rejection(name):
+    backend = _tiny_sim(name)
     keys = [f"{c} {o}" for c in TRAIN_COLOURS for o in ("block", "bowl", "ring", "mug", "box", "square")]
     db = CropDatabase(backend.name, backend.embed_dim, 32)
     db.add(backend, np.zeros((len(keys), 32, 32, 3), np.uint8), keys)
@@ -319,9 +323,10 @@ def test_tiny_sim_retrieval_top1_and_rejection():
             assert query_crop(db, e, tau) is None, phrase
 
 
-def test_tiny_sim_fused_multiview_argmax_on_named_object(env):
+@BUNDLED
+def test_tiny_sim_fused_multiview_argmax_on_named_object(env, name):
     """Goal >= 85 % of (scene, phrase) maps; asserted at 75 % (20 maps: +-9 points of binomial noise)."""
-    backend = _tiny_sim()
+    backend = _tiny_sim(name)
     from gem_lite.relevancy.language import parse_instruction
     from gem_lite.relevancy.metrics import argmax_on_target
     from gem_lite.sim.seeds import split_seeds

@@ -136,7 +136,7 @@ def test_every_task_instruction_word_is_in_the_vocabulary(env):
     from gem_lite.sim.seeds import split_seeds
 
     vocab = set(vocabulary())
-    known = load_backend("tiny-sim", "cpu").known_words & load_backend("tiny-sim-v2", "cpu").known_words
+    known = set.intersection(*(set(load_backend(b, "cpu").known_words) for b in ("tiny-sim", "tiny-sim-v2", "tiny-sim-v3")))
     unknown = {}
     for name in task_names():
         for seed in split_seeds("test", 2):

@@ -11,7 +11,7 @@ import torch
 
 from gem_lite.cli import build_parser
 from gem_lite.clip import tiny_clip
-from gem_lite.clip.backends import TINY_SIM_CHECKPOINT, load_backend
+from gem_lite.clip.backends import BACKENDS, TINY_SIM_CHECKPOINT, load_backend
 from gem_lite.clip.pretrain import data
 from gem_lite.clip.pretrain import train as pretrain
 from gem_lite.clip.pretrain.data import (CLASS_KIND, EMPTY_CLASS, BatchConfig, CropConfig, lookalike_kinds,
@@ -93,6 +93,18 @@ def test_shipped_v2_checkpoint_loads_through_the_registry_and_matches_its_recipe
     assert replace(trained, max_minutes=None) == pretrain.V2  # the preset is what was trained
     assert backend.meta["steps_done"] == pretrain.V2.steps and not backend.meta["stopped_early"]
     assert backend.meta["metrics"]["mixed"]["all"] > 0.3  # its own held-out scenes (measured 39.0 %)
+
+
+def test_shipped_v3_checkpoint_is_the_default_and_matches_its_recipe():
+    from gem_lite.clip.backends import DEFAULT_BACKEND
+
+    backend = load_backend(DEFAULT_BACKEND, "cpu")
+    assert DEFAULT_BACKEND == "tiny-sim-v3" and backend.meta["model_name"] == "tiny-sim-v3"
+    trained = pretrain.PretrainConfig.from_dict(backend.meta["config"])
+    assert trained == pretrain.V3 and backend.meta["steps_done"] == pretrain.V3.steps
+    assert not backend.meta["stopped_early"]
+    assert backend.meta["metrics"]["extractor"]["all"] > 0.7  # its own held-out scenes (measured 73.7 %)
+    assert BACKENDS["tiny-sim-v3"].checkpoint.stat().st_size <= 16e6  # the size limit
 
 
 def test_batches_are_a_function_of_the_seed(pool):

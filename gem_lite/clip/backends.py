@@ -1,9 +1,9 @@
 """CLIP backends: one loading function over a small registry of named image-text encoders.
 
 Every relevancy map in the kit talks to CLIP through ``ClipBackend`` (encode_text, encode_images),
-so switching from the bundled ``tiny-sim`` model to real CLIP is one registry key::
+so switching from the bundled ``tiny-sim-v3`` model to real CLIP is one registry key::
 
-    backend = load_backend()                      # tiny-sim, bundled, offline
+    backend = load_backend()                      # tiny-sim-v3 (DEFAULT_BACKEND), bundled, offline
     backend = load_backend("ViT-B-32/openai")     # real CLIP from the Hugging Face cache
 
 Entries
@@ -11,8 +11,9 @@ Entries
 ==========================  ==========================================  ===================================
 key                         open_clip model / weights                   note
 ==========================  ==========================================  ===================================
-tiny-sim (default)          ``tiny-sim`` + ``assets/tiny_sim_clip.pt``  trained by the kit on its own renders
-tiny-sim-v2                 ``tiny-sim-v2`` + ``assets/tiny_sim_v2...`` 48 px v2 recipe; not the default yet
+tiny-sim-v3 (default)       ``tiny-sim-v3`` + ``assets/tiny_sim_v3...`` ResNet 48 px, trained by the kit
+tiny-sim                    ``tiny-sim`` + ``assets/tiny_sim_clip.pt``  the first bundled model (ViT 32 px)
+tiny-sim-v2                 ``tiny-sim-v2`` + ``assets/tiny_sim_v2...`` ViT 48 px, v3's data recipe
 ViT-B-32/openai             ``ViT-B-32-quickgelu`` / ``openai``         the original CLIP; GEM-like crops
 ViT-B-16/laion2b_s34b_b88k  ``ViT-B-16`` / ``laion2b_s34b_b88k``        LERF's choice; finer patch grid
 RN50/openai                 ``RN50-quickgelu`` / ``openai``             CLIPort's frozen encoder (parity)
@@ -20,7 +21,7 @@ RN50/openai                 ``RN50-quickgelu`` / ``openai``             CLIPort'
 
 Real weights are never downloaded behind the user's back in offline mode: the Hugging Face cache is
 checked first (no socket), and with ``HF_HUB_OFFLINE=1`` a miss raises ``BackendUnavailableError``
-at once, naming the cause and the fixes. There is no silent fallback to tiny-sim.
+at once, naming the cause and the fixes. There is no silent fallback to the bundled models.
 """
 from __future__ import annotations
 
@@ -69,7 +70,7 @@ class BackendSpec:
     checkpoint: Path | None = None
 
 
-DEFAULT_BACKEND = "tiny-sim"  # the bundled offline CLIP every command and config defaults to: one place to change it
+DEFAULT_BACKEND = "tiny-sim-v3"  # the bundled offline CLIP every command and config defaults to: one place to change it
 
 BACKENDS: dict[str, BackendSpec] = {
     "tiny-sim": BackendSpec(
@@ -286,7 +287,7 @@ def _unavailable(spec: BackendSpec, cause: str) -> BackendUnavailableError:
         "Fixes: (1) run once with network access and HF_HUB_OFFLINE unset so open_clip downloads "
         "the weights into the Hugging Face cache (or copy a cache from another machine and point "
         "HF_HOME at it); (2) pass checkpoint=<local open_clip weights file>; or (3) use the bundled "
-        "offline model: --backend tiny-sim on the command line (load_backend('tiny-sim') in Python). "
+        f"offline model: --backend {DEFAULT_BACKEND} on the command line (load_backend() in Python). "
         "gem_lite never falls back silently.")
 
 

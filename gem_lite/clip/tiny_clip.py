@@ -1,8 +1,10 @@
 """tiny-sim: a CLIP-*architecture* model (open_clip's own classes) small enough to train on a CPU.
 
 Each architecture is an ordinary open_clip config, ``model_configs/<name>.json``, registered with
-open_clip under its file name: ``"tiny-sim"`` (v1, the bundled checkpoint, table below) and
-``"tiny-sim-v2"`` (48 x 48 input, 6 x 6 = 36 patch tokens, otherwise the same). Registration
+open_clip under its file name: ``"tiny-sim"`` (v1, the first bundled checkpoint, table below),
+``"tiny-sim-v2"`` (48 x 48 input, 6 x 6 = 36 patch tokens, otherwise the same) and ``"tiny-sim-v3"``
+(the default backend: open_clip's ``ModifiedResNet`` image tower at 48 px, width 24, one bottleneck
+per stage; the same text tower). Registration
 matters: ``open_clip.get_tokenizer`` looks the name up to choose the context length, and for an
 unknown name it silently falls back to 77. Every function takes the architecture ``name``
 (default v1), and a checkpoint records its own, so an old v1 file keeps loading as v1.

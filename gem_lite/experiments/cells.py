@@ -112,6 +112,23 @@ EVAL_SPLITS = ("test", "val")
 EVAL_FIELDS = ("eval_tasks", "episodes", "split")
 
 
+def record_of(records: dict[str, dict], cell: Cell, other_clip: bool = True) -> dict | None:
+    """The cell's record (``records``: cell name -> record): the one made with exactly these
+    settings; when there is none and ``other_clip``, one made with the same settings but another
+    CLIP backend (a record from before the default CLIP changed; its ``record["cell"]["backend"]``
+    says which), so the results page keeps showing what was measured. None: not run."""
+    mine = json.loads(json.dumps(cell.to_dict()))
+    record = records.get(cell.name)
+    if record is not None and record["cell"] == mine:
+        return record
+    if other_clip:
+        same = {k: v for k, v in mine.items() if k != "backend"}
+        for r in records.values():  # sorted by name: the same record every time
+            if {k: v for k, v in r["cell"].items() if k != "backend"} == same:
+                return r
+    return None
+
+
 def _digest(settings: dict) -> str:
     return hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
 
@@ -222,5 +239,5 @@ def table_cells(table: int, max_priority: int | None = None) -> list[Cell]:
     return sorted(cells, key=lambda c: best[c])
 
 
-__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "sample_efficiency_cells", "table_cells",
+__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "record_of", "sample_efficiency_cells", "table_cells",
            "table_entries", "task_variants"]

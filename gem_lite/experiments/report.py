@@ -16,9 +16,11 @@ from statistics import median
 
 import numpy as np
 
+from ..clip.backends import DEFAULT_BACKEND
 from ..io import atomic_write_bytes
 from .paper import TABLE_V
-from .cells import BOWL, MODEL_NAMES, TABLES, Cell, Entry, sample_efficiency_cells, table_cells, table_entries
+from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, record_of, sample_efficiency_cells, table_cells,
+                    table_entries)
 from .multi_table import load_multi_table
 from .runner import cell_cpu_s
 from .studies import STUDY_MODELS, StudyConfig, object_curve, spatial_curve, study_cells
@@ -45,12 +47,6 @@ def load_records(results_dir: str | Path) -> dict[str, dict]:
     """Cell name -> record, for every RESULTS/cells/*.json."""
     folder = Path(results_dir) / "cells"
     return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
-
-
-def record_of(records: dict[str, dict], cell: Cell) -> dict | None:
-    """The cell's record when it was made with exactly these settings."""
-    record = records.get(cell.name)
-    return record if record is not None and record["cell"] == json.loads(json.dumps(cell.to_dict())) else None
 
 
 def sample_efficiency(records: dict[str, dict]) -> dict[str, dict]:
@@ -82,7 +78,7 @@ def rows(table: int, records: dict[str, dict]) -> list[dict]:
             rewards = [ep["reward"] for ep in record["episodes"] if ep["task"] == variant] if record else []
             ours = score_interval(rewards) if rewards else None
             out.append({"entry": e, "variant": variant, "ours": ours, "episodes": len(rewards),
-                        "paper": e.paper.get(variant)})
+                        "paper": e.paper.get(variant), "clip": record["cell"]["backend"] if record else "-"})
     return out
 
 
@@ -103,8 +99,8 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
     lines = []
     for demos in sorted({e.demos for e in table_entries(table)}):
         lines += ["", f"### {demos} demos", "",
-                  "| variant | model | ours | 95 % interval | episodes | paper | paper demos | diff |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "| variant | model | ours | 95 % interval | episodes | CLIP | paper | paper demos | diff |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for r in rows(table, records):
             e = r["entry"]
             if e.demos != demos:
@@ -113,7 +109,7 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
             interval = f"{ours[1]:.1f} - {ours[2]:.1f}" if ours else "-"
             diff = f"{ours[0] - paper:+.1f}" if ours and paper is not None else "-"
             lines.append(f"| {r['variant']} | {_row_label(e)} | {_fmt(ours[0]) if ours else 'not run'} | {interval} | "
-                         f"{r['episodes']} | {_fmt(paper)} | {e.paper_demos} | {diff} |")
+                         f"{r['episodes']} | {r['clip']} | {_fmt(paper)} | {e.paper_demos} | {diff} |")
     return lines
 
 
@@ -185,12 +181,14 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
              "run, estimated for the rest (`report.estimate_cpu_s`: training as the median measured cell of the "
              "same model, demos and steps, else the README's 10-demo figures plus 1 s of relevancy per demo "
              "observation; evaluation as episodes x steps x CPU per step, measured where possible). Hours on "
-             "2 cores = CPU hours / 2 (`--workers 2`). Cells shared by tables count in each.", "",
+             "2 cores = CPU hours / 2 (`--workers 2`). Cells shared by tables count in each. A cell counts as run "
+             f"only with the default CLIP ({DEFAULT_BACKEND}); one measured with an earlier CLIP is still shown in "
+             "the tables, with that CLIP named, but is left to run.", "",
              "| table | cells | run | left | CPU h run | CPU h left (est.) | hours left on 2 cores |",
              "|---|---|---|---|---|---|---|"]
     for table in TABLES:
         cells = table_cells(table)
-        run = [record_of(records, c) for c in cells]
+        run = [record_of(records, c, other_clip=False) for c in cells]
         ran = sum(cell_cpu_s(r) for r in run if r) / 3600
         left = sum(estimate_cpu_s(c, done) for c, r in zip(cells, run) if r is None) / 3600
         n_run = sum(r is not None for r in run)
@@ -204,7 +202,7 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
         cells = [c for t in TABLES for c in table_cells(t, k) if c not in seen]
         cells = list(dict.fromkeys(cells))
         seen.update(cells)
-        left = [c for c in cells if record_of(records, c) is None]
+        left = [c for c in cells if record_of(records, c, other_clip=False) is None]
         tables, covered = [], set()
         for t in TABLES:  # the fewest commands: a shared cell is run by the first table that has it
             mine = {c for c in left if c in table_cells(t, k)}
@@ -278,8 +276,8 @@ def objects_figure(records: dict[str, dict], path: Path, config: StudyConfig | N
 
 
 def _cost_cells(row: dict) -> str:
-    """A curve row's 'CPU min | threads | load' cells."""
-    return (f"{row['cpu_s'] / 60:.1f} | {', '.join(map(str, row['threads']))} | "
+    """A curve row's 'CLIP | CPU min | threads | load' cells."""
+    return (f"{', '.join(row['clip'])} | {row['cpu_s'] / 60:.1f} | {', '.join(map(str, row['threads']))} | "
             f"{min(row['load']):.1f}-{max(row['load']):.1f}")
 
 
@@ -293,12 +291,12 @@ def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
              "collection + training + evaluation of the row's cells; threads = torch threads per cell; load = the "
              "1-min load averages at the cells' starts and ends.", "",
              "![spatial](study_spatial.png)", "", "| model | axis | training poses | seen poses | unseen poses | "
-             "episodes (seen / unseen) | CPU min | threads | load |", "|---|---|---|---|---|---|---|---|---|"]
+             "episodes (seen / unseen) | CLIP | CPU min | threads | load |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(spatial_curve(records), key=lambda r: (r["model"], r["axis"], -r["poses"])):
         lines.append(f"| {MODEL_NAMES[r['model']]} | {r['axis']} | {r['poses']} | {_fmt(r['seen'])} | "
                      f"{_fmt(r['unseen'])} | {r['episodes'][0]} / {r['episodes'][1]} | {_cost_cells(r)} |")
     lines += ["", "![objects](study_objects.png)", "", "| model | training objects | score on the others | episodes | "
-              "CPU min | threads | load |", "|---|---|---|---|---|---|---|"]
+              "CLIP | CPU min | threads | load |", "|---|---|---|---|---|---|---|---|"]
     for r in sorted(object_curve(records), key=lambda r: (r["model"], -r["objects"])):
         lines.append(f"| {MODEL_NAMES[r['model']]} | {r['objects']} | {_fmt(r['score'])} | {r['episodes']} | "
                      f"{_cost_cells(r)} |")
@@ -307,7 +305,9 @@ def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
     if multi is None:
         lines += ["", "Multi-table: not run yet."]
     else:
-        lines += ["", f"Multi-table ({multi['tables']} tables, trained on one, {multi['task']}): score "
+        single = records.get(multi["cell"])  # the single-table cell it trained, named by the record
+        clip = single["cell"]["backend"] if single else "not recorded"
+        lines += ["", f"Multi-table ({multi['tables']} tables, trained on one, {multi['task']}; CLIP {clip}): score "
                   f"{multi['score']:.1f} over {len(multi['episodes'])} episodes (one table: "
                   f"{multi['single_table_score']:.1f}); {multi['right_table_steps']} of {multi['steps']} steps acted "
                   "on the table holding the named object. Two-table episodes: "
@@ -317,7 +317,7 @@ def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
     lines += ["", "| study | cells | run | left | CPU h left (est.) |", "|---|---|---|---|---|"]
     for study in ("spatial", "objects", "multi-table"):
         cells = study_cells(study)
-        left = [c for c in cells if record_of(records, c) is None]
+        left = [c for c in cells if record_of(records, c, other_clip=False) is None]
         lines.append(f"| {study} | {len(cells)} | {len(cells) - len(left)} | {len(left)} | "
                      f"{sum(estimate_cpu_s(c, done) for c in left) / 3600:.1f} |")
     return lines
@@ -358,5 +358,5 @@ def write_report(results_dir: str | Path) -> Path:
     return atomic_write_bytes(results_dir / "README.md", page.encode())
 
 
-__all__ = ["estimate_cpu_s", "load_records", "record_of", "report_markdown", "sample_efficiency", "score_interval",
+__all__ = ["estimate_cpu_s", "load_records", "report_markdown", "sample_efficiency", "score_interval",
            "write_report"]

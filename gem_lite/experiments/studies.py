@@ -34,7 +34,7 @@ from ..config import ConfigBase
 from ..errors import InputError
 from ..sim.tasks.novel_object_in_box import N_TRAIN_POINTS
 from ..sim.tasks.spatial_mug_in_box import AXES, POSE_POINTS, pose_index, seen_poses
-from .cells import Cell, task_variants
+from .cells import Cell, record_of, task_variants
 from .runner import cell_cpu_s
 
 STUDIES = ("spatial", "objects", "multi-table")
@@ -105,14 +105,14 @@ def study_cells(study: str, config: StudyConfig = StudyConfig()) -> list[Cell]:
 
 
 def _records_of(records: dict[str, dict], cells: list[Cell] | None, testbed: str) -> list[tuple[Cell, dict]]:
-    """(cell, record) for the ``cells`` whose record exists with exactly these settings; cells None:
-    every record of ``testbed`` (a study run at other budgets, e.g. a notebook's)."""
+    """(cell, record) for the ``cells`` with a record (``cells.record_of``: these settings, or the same
+    with an earlier CLIP); cells None: every record of ``testbed`` (a study run at other budgets, e.g. a
+    notebook's)."""
     if cells is None:
         cells = [Cell(**{**r["cell"], "train_tasks": tuple(r["cell"]["train_tasks"]),
                          "eval_tasks": tuple(r["cell"]["eval_tasks"])})
                  for r in records.values() if r["cell"]["train_tasks"][0].startswith(testbed + "-")]
-    return [(c, records[c.name]) for c in cells
-            if c.name in records and records[c.name]["cell"] == json.loads(json.dumps(c.to_dict()))]
+    return [(c, r) for c in cells if (r := record_of(records, c)) is not None]
 
 
 def _mean(rewards: list[float]) -> float | None:
@@ -120,17 +120,19 @@ def _mean(rewards: list[float]) -> float | None:
 
 
 def _add_cost(row: dict, record: dict) -> None:
-    """Add a record's CPU seconds, torch threads and load averages to a curve row."""
+    """Add a record's CPU seconds, torch threads, load averages and CLIP backend to a curve row."""
     row["cpu_s"] = row.get("cpu_s", 0.0) + cell_cpu_s(record)
     m = record["machine"]
     row["threads"] = sorted(set(row.get("threads", [])) | {m["torch_threads"]})
     row["load"] = sorted(set(row.get("load", [])) | {m["load_average_start"], m["load_average_end"]})
+    row["clip"] = sorted(set(row.get("clip", [])) | {record["cell"]["backend"]})
 
 
 def spatial_curve(records: dict[str, dict], config: StudyConfig | None = StudyConfig()) -> list[dict]:
     """One row per (model, axis, training poses) with a record: the score on the test episodes of
     seen poses and of unseen poses (None where there are none), pooled over subset seeds, with the
-    cells' CPU seconds, torch threads and load averages (``cpu_s``, ``threads``, ``load``).
+    cells' CPU seconds, torch threads, load averages and CLIP backends (``cpu_s``, ``threads``, ``load``,
+    ``clip``).
     config: the study's cells to read (None: every spatial-mug-in-box record)."""
     rows: dict[tuple, dict] = {}
     for cell, record in _records_of(records, None if config is None else spatial_cells(config), SPATIAL):
@@ -149,7 +151,7 @@ def spatial_curve(records: dict[str, dict], config: StudyConfig | None = StudyCo
 
 def object_curve(records: dict[str, dict], config: StudyConfig | None = StudyConfig()) -> list[dict]:
     """One row per (model, training objects) with a record: the score on its test objects, with
-    ``cpu_s``, ``threads`` and ``load`` as ``spatial_curve``.
+    ``cpu_s``, ``threads``, ``load`` and ``clip`` as ``spatial_curve``.
     config: the study's cells to read (None: every novel-object-in-box record)."""
     rows: dict[tuple, dict] = {}
     for cell, record in _records_of(records, None if config is None else object_cells(config), OBJECTS):

@@ -62,10 +62,13 @@ def _convex_hull(pts: np.ndarray) -> np.ndarray:
     """(N, 2) points -> (M, 2) hull vertices in counter-clockwise order (Andrew's monotone chain)."""
     pts = np.unique(pts, axis=0)  # sorted by row, then column
 
+    def turns_left(o, a, b) -> bool:  # the 2-D cross product of o->a and o->b is positive
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]) > 0
+
     def half(points):
         chain: list[np.ndarray] = []
         for q in points:
-            while len(chain) >= 2 and np.cross(chain[-1] - chain[-2], q - chain[-2]) <= 0:
+            while len(chain) >= 2 and not turns_left(chain[-2], chain[-1], q):
                 chain.pop()
             chain.append(q)
         return chain[:-1]
