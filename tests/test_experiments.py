@@ -13,7 +13,7 @@ from gem_lite.clip.backends import DEFAULT_BACKEND
 from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entries
 from gem_lite.experiments.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
-from gem_lite.experiments.report import load_records, report_markdown, score_interval, write_report
+from gem_lite.experiments.report import load_records, report_markdown, sample_efficiency, score_interval, write_report
 from gem_lite.experiments.runner import finished_record, record_path, run_cell
 from gem_lite.models import Ablation
 from gem_lite.sim.tasks import TASKS
@@ -246,7 +246,7 @@ def synthetic_records(results: Path, rewards: list[float], backend: str | None =
                 for t in cell.eval_tasks for i, r in enumerate(rewards)]
     record = {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())), "commit": "abc123",
               "collect": {"cpu_s": 60.0}, "train": {"cpu_s": 600.0}, "eval": {"cpu_s": 3.0 * len(episodes)},
-              "episodes": episodes}
+              "episodes": episodes, "scores": {t: 100.0 * sum(rewards) / len(rewards) for t in cell.eval_tasks}}
     path = record_path(results, cell)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record))
@@ -282,10 +282,12 @@ def test_a_cell_measured_with_an_earlier_clip_stays_on_the_page_named_and_left_t
     text = write_report(tmp_path).read_text()
     assert f"| {SEEN} | GEM | 25.0 |" in text and "| 4 | tiny-sim | 94.0 |" in text
     assert "| 1 | 84 | 0 | 84 |" in text  # Table I: the old cell is still left to run with the default CLIP
+    assert sample_efficiency(load_records(tmp_path))["gem-10"]["clip"] == "tiny-sim"  # notebook 06 names it
     synthetic_records(tmp_path, [1.0, 1.0, 1.0, 0.0])  # now with the default CLIP: that one is shown
     text = write_report(tmp_path).read_text()
     assert f"| {SEEN} | GEM | 75.0 |" in text and f"| 4 | {DEFAULT_BACKEND} | 94.0 |" in text
     assert "| 1 | 84 | 1 | 83 |" in text
+    assert sample_efficiency(load_records(tmp_path))["gem-10"]["clip"] == DEFAULT_BACKEND
 
 
 def test_score_interval_is_a_bootstrap_inside_the_reward_range():

@@ -51,13 +51,16 @@ def load_records(results_dir: str | Path) -> dict[str, dict]:
 
 def sample_efficiency(records: dict[str, dict]) -> dict[str, dict]:
     """The measured ``cells.sample_efficiency_cells`` in ``viz.figures.sample_efficiency_figure``'s
-    layout: {"<model>-<demos>": {"scores": {"seen-colors": score, "unseen-colors": score}}}."""
+    layout: {"<model>-<demos>": {"scores": {"seen-colors": score, "unseen-colors": score}, "episodes": n,
+    "clip": the record's CLIP backend}} (``cells.record_of``: an earlier CLIP's record where the
+    default's is missing)."""
     out = {}
     for cell in sample_efficiency_cells():
         record = record_of(records, cell)
         if record is not None:
             scores = {task.removeprefix(f"{BOWL}-"): score for task, score in record["scores"].items()}
-            out[f"{cell.model}-{cell.demos}"] = {"scores": scores, "episodes": cell.episodes}
+            out[f"{cell.model}-{cell.demos}"] = {"scores": scores, "episodes": cell.episodes,
+                                                 "clip": record["cell"]["backend"]}
     return out
 
 
