@@ -239,5 +239,5 @@ def table_cells(table: int, max_priority: int | None = None) -> list[Cell]:
     return sorted(cells, key=lambda c: best[c])
 
 
-__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "record_of", "sample_efficiency_cells", "table_cells",
-           "table_entries", "task_variants"]
+__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "record_of", "sample_efficiency_cells",
+           "table_cells", "table_entries", "task_variants"]

@@ -25,7 +25,6 @@ the curves average the cells of every subset seed run.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np

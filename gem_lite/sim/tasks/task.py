@@ -110,7 +110,8 @@ class Goal:
     oracle treats a matched target as taken). rotations: the place yaw matters for the oracle.
     target_bodies: bodies that make up the targets (e.g. the bowls), the ground truth of what the
     place phrase names. target_outline: those bodies are outlines (a zone's square line), so the
-    place phrase names the area they enclose, not only the line (``relevancy.metrics``). instruction: the language goal shown while this goal is current.
+    place phrase names the area they enclose, not only the line (``relevancy.metrics``).
+    instruction: the language goal shown while this goal is current.
     metric: "pose" (objects at targets) or "zone" (sample ``points`` inside ``zone``; the targets
     and matches then only guide the oracle). points: per object, (K, 3) in the object frame.
     pick_part: where on each object the oracle must pick (None: anywhere on its visible mask).
