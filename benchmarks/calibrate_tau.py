@@ -13,8 +13,8 @@ two sets of cosines, printed here:
   ("orange block"), words the model never saw ("banana"): none may pass, so tau must lie above
   the highest.
 
-The keys are "{colour} {kind}" for the seven train colours and the kinds of the demonstrations
-(block, bowl, ring, mug, box, square), as in ``tests/test_relevancy.py``. The suggested tau is the
+The keys are "{colour} {kind}" for the seven train colours and ``visual.CALIBRATION_KINDS``, the
+wrong phrases ``visual.CALIBRATION_WRONG``: the sets ``tests/test_relevancy.py`` checks tau on. The suggested tau is the
 midpoint of the gap; the script says so when there is no gap (then some wrong phrase retrieves).
 Text towers only: seconds on one core.
 """
@@ -27,25 +27,22 @@ import numpy as np
 import torch
 
 from gem_lite.clip.backends import BACKENDS, load_backend
-from gem_lite.relevancy.visual import retrieval_threshold
-
-TRAIN_COLOURS = ("blue", "red", "green", "yellow", "brown", "gray", "cyan")
-KINDS = ("block", "bowl", "ring", "mug", "box", "square")
-WRONG = ("banana", "the hammer", "a red", "red", "orange block", "purple bowl", "white ring", "pink mug",
-         "red pentagon", "the red mug handle", "red pile", "middle brown block", "pentagon hole", "the rope")
+from gem_lite.relevancy.visual import CALIBRATION_KINDS, CALIBRATION_WRONG, retrieval_threshold
+from gem_lite.sim.colors import TRAIN_COLORS
 
 
 def cosines(backend) -> tuple[list[tuple[str, str, float]], list[tuple[str, str, float]]]:
     """(paraphrase, own key, cosine) for every paraphrase and (wrong phrase, closest key, cosine)."""
-    keys = [f"{c} {k}" for c in TRAIN_COLOURS for k in KINDS]
+    keys = [f"{c} {k}" for c in TRAIN_COLORS for k in CALIBRATION_KINDS]
     key_emb = backend.encode_text(keys).numpy()                           # (K, D)
     para = [(f"{t}{k}", k) for k in keys for t in ("the ", "a ")]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # unknown words are the point of some wrong phrases
         para_emb = backend.encode_text([p for p, _ in para]).numpy()
-        wrong_emb = backend.encode_text(list(WRONG)).numpy()
+        wrong_emb = backend.encode_text(list(CALIBRATION_WRONG)).numpy()
     own = [(p, k, float(e @ key_emb[keys.index(k)])) for (p, k), e in zip(para, para_emb)]
-    closest = [(w, keys[int(np.argmax(key_emb @ e))], float(np.max(key_emb @ e))) for w, e in zip(WRONG, wrong_emb)]
+    closest = [(w, keys[int(np.argmax(key_emb @ e))], float(np.max(key_emb @ e)))
+               for w, e in zip(CALIBRATION_WRONG, wrong_emb)]
     return own, closest
 
 

@@ -16,7 +16,9 @@ from gem_lite.perception.observation import CameraView, Observation
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.multiview import fill_holes, fuse_views, lift_views, project_top_down
 from gem_lite.relevancy.textual import normalize_map
-from gem_lite.relevancy.visual import CropDatabase, crop_at, fuse_relevancy, query_crop
+from gem_lite.relevancy.visual import (CALIBRATION_KINDS, CALIBRATION_WRONG, CropDatabase, crop_at, fuse_relevancy,
+                                       query_crop, retrieval_threshold)
+from gem_lite.sim.colors import TRAIN_COLORS
 
 FLOOR_Z = 0.01  # above the grid's z_min so float error never drops floor points
 TABLE_RGB = (60, 60, 60)
@@ -299,24 +301,18 @@ def _tiny_sim(name: str = "tiny-sim"):
     return load_backend(name, device="cpu")
 
 
-TRAIN_COLOURS = ("blue", "red", "green", "yellow", "brown", "gray", "cyan")
-
-
 @BUNDLED
 def test_tiny_sim_retrieval_top1_and_rejection(name):
     backend = _tiny_sim(name)
-    keys = [f"{c} {o}" for c in TRAIN_COLOURS for o in ("block", "bowl", "ring", "mug", "box", "square")]
+    keys = [f"{c} {o}" for c in TRAIN_COLORS for o in CALIBRATION_KINDS]
     db = CropDatabase(backend.name, backend.embed_dim, 32)
     db.add(backend, np.zeros((len(keys), 32, 32, 3), np.uint8), keys)
-    from gem_lite.relevancy.visual import retrieval_threshold
-
     tau = retrieval_threshold(backend)
     queries = keys + [f"the {k}" for k in keys]
     emb = backend.encode_text(queries).numpy()
     got = [query_crop(db, e, tau) for e in emb]
     assert [g.phrase if g else None for g in got] == keys + keys  # exact and paraphrased keys
-    rejected = ["banana", "the hammer", "a red", "red", "orange block", "purple bowl", "white ring", "pink mug",
-                "red pentagon", "the red mug handle", "red pile", "middle brown block", "pentagon hole", "the rope"]
+    rejected = list(CALIBRATION_WRONG)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for phrase, e in zip(rejected, backend.encode_text(rejected).numpy()):

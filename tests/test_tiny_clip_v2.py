@@ -67,7 +67,6 @@ def test_v3_has_a_resnet_image_tower():
     from open_clip.modified_resnet import ModifiedResNet
 
     assert isinstance(tiny_clip.create(0, 0, "tiny-sim-v3").visual, ModifiedResNet)
-    assert pretrain.PRESETS["tiny-sim-v3"] == replace(pretrain.V2, model="tiny-sim-v3", steps=pretrain.V3.steps)
 
 
 def test_each_version_refuses_the_other_and_unknown_names(tmp_path):

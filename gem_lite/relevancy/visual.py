@@ -48,9 +48,19 @@ pentagon" 0.9689, "the red mug handle" 0.938 (-> red mug), "red pile" 0.921, "mi
 0.911 (-> brown block), unseen colours <= 0.67. tau sits midway: margins 0.006-0.009 above, 0.0095
 below (the previous 2-kind checkpoint had 0.9992 with margins of 0.0001-0.0002). "red and blue
 block" scores 0.9977 with "red block" and is retrieved: it names red blocks (packing-boxes-pairs).
-tiny-sim's text tower still leans on the colour word, so recalibrate after retraining. Other
-models: DEFAULT_RETRIEVAL_THRESHOLD until calibrated."""
+tiny-sim's text tower still leans on the colour word, so recalibrate after retraining.
+tiny-sim-v3 (the default, `benchmarks/calibrate_tau.py`): paraphrases >= 0.9994 to their key, the
+closest wrong phrase "red" 0.9386; 0.99 lies in that gap. Other models: DEFAULT_RETRIEVAL_THRESHOLD
+until calibrated."""
 DEFAULT_RETRIEVAL_THRESHOLD = 0.95
+
+CALIBRATION_KINDS = ("block", "bowl", "ring", "mug", "box", "square")
+"""The kinds of the calibration keys "{train colour} {kind}" (the demonstrations' objects)."""
+CALIBRATION_WRONG = ("banana", "the hammer", "a red", "red", "orange block", "purple bowl", "white ring",
+                     "pink mug", "red pentagon", "the red mug handle", "red pile", "middle brown block",
+                     "pentagon hole", "the rope")
+"""Phrases no calibration key names: tau must reject every one (unknown words, a colour alone,
+another kind or a part in a stored colour, unseen colours)."""
 
 
 def retrieval_threshold(backend) -> float:
