@@ -2,9 +2,9 @@
 
     python benchmarks/bench_relevancy.py [--scenes 30] [--demos 20] [--split val] [--tasks T ...]
                                          [--compare "no smoothing,views p=24 s=16"] [--no-vit]
-                                         [--backend tiny-sim-v2 --checkpoint PATH]
+                                         [--backend tiny-sim --checkpoint PATH]
 
-Prints, with the bundled tiny-sim checkpoint (or --backend / --checkpoint):
+Prints, with the bundled default CLIP (or --backend / --checkpoint):
 1. held-out caption accuracy (``clip.pretrain.train.evaluate``);
 2. for every task (--tasks; default one variant of each registered task, plus put-block-in-bowl
    with unseen colours), on the first N seeds of --split (val by default: settings are chosen on
@@ -33,7 +33,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from gem_lite.clip.backends import BACKENDS, load_backend
+from gem_lite.clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
 from gem_lite.relevancy.metrics import argmax_on_target, role_targets
@@ -173,8 +173,8 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="+", default=DEFAULT_TASKS, help="task variants (default: one of each task)")
     ap.add_argument("--compare", default="", help="comma-separated variants of the default config, or 'all'")
     ap.add_argument("--no-vit", action="store_true", help="skip the random-init ViT-B-32 timing (~1-2 min)")
-    ap.add_argument("--backend", default="tiny-sim", choices=[k for k, b in BACKENDS.items() if b.tag is None],
-                    help="the kit's own CLIP (default tiny-sim)")
+    ap.add_argument("--backend", default=DEFAULT_BACKEND, choices=[k for k, b in BACKENDS.items() if b.tag is None],
+                    help=f"the kit's own CLIP (default {DEFAULT_BACKEND})")
     ap.add_argument("--checkpoint", default=None, help="its weights file (default: the backend's own)")
     args = ap.parse_args()
     torch.set_num_threads(1)

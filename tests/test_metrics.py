@@ -115,3 +115,22 @@ def test_env_marks_outline_targets_and_their_centre_is_on_target(env, task, outl
     if outline:
         assert not body[u, v]  # an outline's centre is not on its line ...
     assert argmax_on_target(_peak(seg.shape, u, v), seg, info["place_bodies"], info["place_outline"])[1]
+
+
+@pytest.mark.parametrize("task, pile", [("separating-piles-seen-colors", True), ("align-rope", False), (TASK, False)])
+def test_a_gap_inside_a_pile_is_on_the_pick_target_only_for_a_pile(env, task, pile):
+    obs, info = env.reset(task, 10001, "test")
+    assert info["pick_outline"] is pile
+    (bodies, outline), _ = metrics.role_targets(info)
+    seg = obs.top_down.segmentation
+    parts = np.isin(seg, bodies)
+    gaps = metrics.enclosed_area(parts) & ~parts & (seg != -1)  # inside the hull, on no part
+    if not pile:
+        assert outline is False
+        return
+    assert gaps.sum() > parts.sum() // 2  # 50 loose blocks: a sizeable area between them
+    u, v = np.argwhere(gaps)[len(np.argwhere(gaps)) // 2]
+    assert argmax_on_target(_peak(seg.shape, u, v), seg, bodies, outline)[1]
+    assert not argmax_on_target(_peak(seg.shape, u, v), seg, bodies, False)[1]  # control: the strict target
+    far = np.argwhere(~metrics.enclosed_area(parts) & (seg != -1))[0]
+    assert not argmax_on_target(_peak(seg.shape, *far), seg, bodies, outline)[1]

@@ -4,6 +4,8 @@ A map "hits" when its argmax cell lies on a body the phrase names (the top-down 
 the env's ``info['pick_bodies']`` / ``info['place_bodies']``). Where those bodies are outlines
 (``info['place_outline']``: separating-piles' zone squares, align-rope's square), the area they
 enclose counts too: the phrase "the blue square" names where the pile goes, not the 6 mm line.
+Likewise a pile (``info['pick_outline']``): "the pile of gray blocks" names the area its 50 loose
+blocks cover, so the gaps between them count.
 
 | function | notebook | what it measures |
 |---|---|---|
@@ -82,8 +84,8 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
 
     A cell no camera saw has segmentation -1 (pinholes at 240 x 320 views); there the 3 x 3
     neighbourhood decides, so a hole inside the target does not count as a miss. outline: the
-    bodies are outlines (``info['place_outline']``); the area they enclose (``enclosed_area``) is
-    on target too.
+    bodies are an outline or a pile (``info['place_outline']``, ``info['pick_outline']``); the
+    area they enclose (``enclosed_area``) is on target too.
     """
     u, v = np.unravel_index(int(np.argmax(relevancy)), relevancy.shape)
     target = np.isin(segmentation, [int(b) for b in bodies])
@@ -95,8 +97,9 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
 
 def role_targets(info: dict) -> tuple[tuple[list, bool], tuple[list, bool]]:
     """((pick bodies, outline), (place bodies, outline)) of the env's info, the arguments of
-    ``argmax_on_target`` for the pick and the place map (pick targets are never outlines)."""
-    return (info["pick_bodies"], False), (info["place_bodies"], bool(info.get("place_outline", False)))
+    ``argmax_on_target`` for the pick and the place map."""
+    return ((info["pick_bodies"], bool(info.get("pick_outline", False))),
+            (info["place_bodies"], bool(info.get("place_outline", False))))
 
 
 def scene_targets(info: dict, pick: str, place: str) -> dict[str, tuple[list | None, bool]]:
@@ -105,9 +108,9 @@ def scene_targets(info: dict, pick: str, place: str) -> dict[str, tuple[list | N
     so a role whose phrase differs from that instruction's has no known target (None) and is not
     scored."""
     own = parse_instruction(info["instruction"])
-    (pick_bodies, _), (place_bodies, outline) = role_targets(info)
-    return {"pick": (pick_bodies if pick == own.pick else None, False),
-            "place": (place_bodies if place == own.place else None, outline)}
+    (pick_bodies, pick_outline), (place_bodies, place_outline) = role_targets(info)
+    return {"pick": (pick_bodies if pick == own.pick else None, pick_outline),
+            "place": (place_bodies if place == own.place else None, place_outline)}
 
 
 def score_maps(maps: RelevancyMaps, obs, info: dict) -> dict:

@@ -161,6 +161,7 @@ class Environment:
             "total_reward": self.task.total_reward,
             "pick_bodies": list(goal.objects) if goal else [],
             "pick_symmetries": [goal.pick_symmetry(i) for i in range(len(goal.objects))] if goal else [],
+            "pick_outline": bool(goal and goal.objects_outline),
             "place_bodies": list(goal.target_bodies) if goal else [],
             "place_outline": bool(goal and goal.target_outline),
             "objects": poses, "failure": self.failure, "settled": self.settled,

@@ -80,7 +80,7 @@ class SeparatingPiles(Task):
             objects=tuple(blocks), symmetries=(0.0,) * N_BLOCKS, targets=(zone.pose,),
             matches=np.ones((N_BLOCKS, 1), dtype=bool),
             instruction=self.template.format(block_color=block_color, square_color=zone_colors[target]),
-            target_bodies=(zone_body,), target_outline=True, replace=True, rotations=False, metric="zone",
+            objects_outline=True, target_bodies=(zone_body,), target_outline=True, replace=True, rotations=False, metric="zone",
             zone=zone, points=(np.zeros((1, 3)),) * N_BLOCKS)]
         self.colors = {"pick": block_color, "place": zone_colors[target], "other": zone_colors[1 - target]}
 
