@@ -224,3 +224,46 @@ def test_cli_picks_the_v2_recipe():
         build_parser().parse_args(["clip-pretrain", "--model", "tiny-sim-v9"])
     with pytest.raises(ValueError, match="PretrainConfig.model must be one of"):
         replace(pretrain.V2, model="tiny-sim-v9")
+
+
+# ---- v4's two layouts ------------------------------------------------------------------------------
+def test_a_rope_heap_is_a_compact_chain_resting_on_the_table():
+    from gem_lite.clip.pretrain.objects import HEAP_RADIUS, rope_heap
+    from gem_lite.sim.rope import BEAD_HALF, N_BEADS, SPACING
+
+    beads = rope_heap((0.5, 0.1, 0.0), np.random.default_rng(3), N_BEADS)  # (20, 3) world m
+    assert beads.shape == (N_BEADS, 3)
+    gaps = np.linalg.norm(np.diff(beads[:, :2], axis=0), axis=1)
+    assert np.all(gaps <= SPACING + 1e-9) and np.all(gaps >= 0.8 * SPACING - 1e-9)  # still a chain
+    spread = np.hypot(beads[:, 0] - 0.5, beads[:, 1] - 0.1)
+    assert spread.max() <= HEAP_RADIUS + SPACING  # a heap, not the 28 cm rope laid out
+    assert np.all(beads[:, 2] >= BEAD_HALF - 1e-9) and np.any(beads[:, 2] > BEAD_HALF)  # some beads on others
+    np.testing.assert_array_equal(beads, rope_heap((0.5, 0.1, 0.0), np.random.default_rng(3), N_BEADS))
+
+
+def test_v4_scenes_hold_rope_heaps_and_rings_on_rods_and_earlier_recipes_none():
+    ring, side = data.kind_index("ring"), data.kind_index("hanoi side")
+    v3 = [o for i in range(300) for o in data.random_scene(np.random.default_rng([0, i]), pretrain.V3.scenes)]
+    assert {o.variant for o in v3} == {""}
+    scenes = [data.random_scene(np.random.default_rng([0, i]), pretrain.V4.scenes) for i in range(300)]
+    variants = [o.variant for s in scenes for o in s]
+    assert variants.count("heap") >= 10 and variants.count("on rod") >= 3
+    for scene in scenes:
+        for o in (o for o in scene if o.variant == "on rod"):
+            assert o.kind == ring
+            rods = [s.position[:2] for s in scene if s.kind == side]
+            assert o.position[:2] in rods and o.position[2] >= data.HANOI_TILE_TOP  # on a rod, on the tile
+
+
+def test_a_ring_on_a_rod_renders_on_the_stand(tmp_path):
+    from gem_lite.clip.pretrain.scenes import SceneRenderer
+
+    side, ring = data.kind_index("hanoi side"), data.kind_index("ring")
+    scene = [data.SceneObject(side, "darker brown side", (0.5, 0.0, 0.0), 0.3, 1),
+             data.SceneObject(ring, "red", (0.5, 0.0, data.HANOI_TILE_TOP), 0.0, 2, "on rod")]
+    with SceneRenderer(robot=False) as r:
+        obs, labels = r.render(scene)
+    seg = obs.top_down.segmentation
+    u, v = obs.top_down.grid.xy_to_pix(0.5 + 0.022, 0.0)  # on the disk, 2.2 cm from the rod
+    assert seg[u, v] in labels[1].bodies  # the disk covers the tile there, seen from above
+    assert obs.top_down.heightmap[u, v] > data.HANOI_TILE_TOP

@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 
 from ...config import ConfigBase
-from ...sim.assets import MUG_RADIUS
+from ...sim.assets import MUG_RADIUS, RING_THICKNESS
 from ...sim.colors import BROWNS, COLORS, EVAL_COLORS, TRAIN_COLORS, rgba
 from ...sim.shapes import SHAPE_NAMES
 from . import objects as B
@@ -215,13 +215,15 @@ def eval_prompts() -> list[str]:
 @dataclass(frozen=True)
 class SceneObject:
     """An object to place: kind index, class label (colour or shade), world position (x, y, z0) m
-    with z0 the height of its support, yaw rad, and the seed of its builder's generator."""
+    with z0 the height of its support, yaw rad, the seed of its builder's generator, and the
+    builder's ``variant`` ("" for its usual layout; see ``pretrain.objects``)."""
 
     kind: int
     colour: str
     position: tuple[float, float, float]
     yaw: float
     seed: int = 0
+    variant: str = ""
 
 
 @dataclass(frozen=True)
@@ -229,16 +231,22 @@ class SceneConfig(ConfigBase):
     """Random pretraining scenes. n_objects: inclusive range. in_bowl: chance a block rests in a bowl.
     margin: m kept free from the workspace border. balance: kinds are drawn with weight
     ``ObjectKind.weight ** (1 - balance)``: 0 keeps the weights, 1 draws every kind equally often
-    (more shapes and kit holes to learn from)."""
+    (more shapes and kit holes to learn from). rope_heap: chance a rope lies piled up, as at the
+    start of align-rope, instead of along an arc. on_rod: chance a ring is threaded on the rod of a
+    Hanoi side already in the scene (stacked on the rings there), as in towers-of-hanoi-seq.
+    Both 0 before v4 (and then draw nothing, so the earlier recipes' scenes are unchanged)."""
 
     n_objects: tuple[int, int] = (4, 10)
     in_bowl: float = 0.15
     margin: float = 0.04
     max_tries: int = 200
     balance: float = 0.0
+    rope_heap: float = 0.0
+    on_rod: float = 0.0
 
 
 BOWL_LIFT = 0.004  # m: a block in a bowl rests on the bowl's floor
+HANOI_TILE_TOP = 0.01  # m: a ring on a rod rests on the Hanoi tile (``sim.assets.add_hanoi_stand``)
 
 
 def _in_bowl(rng: np.random.Generator, placed: list[SceneObject]) -> np.ndarray | None:
@@ -252,6 +260,20 @@ def _in_bowl(rng: np.random.Generator, placed: list[SceneObject]) -> np.ndarray 
            for o in placed):
         return None
     return np.asarray(b.position[:2]) + rng.uniform(-0.015, 0.015, 2)
+
+
+def _on_rod(rng: np.random.Generator, placed: list[SceneObject]) -> tuple[float, float, float] | None:
+    """(x, y, z0) on the rod of a random Hanoi side in ``placed``, above the rings already there
+    (at most three), or None."""
+    side, ring = kind_index("hanoi side"), kind_index("ring")
+    sides = [o for o in placed if o.kind == side]
+    if not sides:
+        return None
+    s = sides[rng.integers(len(sides))]
+    stacked = sum(o.kind == ring and o.position[:2] == s.position[:2] for o in placed)
+    if stacked >= 3:
+        return None
+    return s.position[0], s.position[1], HANOI_TILE_TOP + stacked * RING_THICKNESS
 
 
 def random_scene(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> list[SceneObject]:
@@ -271,13 +293,19 @@ def random_scene(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> 
                 placed.append(SceneObject(kind, label, (float(xy[0]), float(xy[1]), BOWL_LIFT),
                                           float(rng.uniform(0, 2 * np.pi)), seed))
                 continue
+        if obj.name == "ring" and cfg.on_rod and rng.random() < cfg.on_rod:
+            xyz = _on_rod(rng, placed)
+            if xyz is not None:
+                placed.append(SceneObject(kind, label, xyz, float(rng.uniform(0, 2 * np.pi)), seed, "on rod"))
+                continue
+        variant = "heap" if obj.name == "rope" and cfg.rope_heap and rng.random() < cfg.rope_heap else ""
         for _ in range(cfg.max_tries):
             m = cfg.margin + obj.radius
             xy = rng.uniform([0.25 + m, -0.5 + m], [0.75 - m, 0.5 - m])
             if all(np.hypot(*(xy - o.position[:2])) > obj.radius + OBJECT_KINDS[o.kind].radius + 0.005
                    for o in placed if o.position[2] == 0.0):
                 placed.append(SceneObject(kind, label, (float(xy[0]), float(xy[1]), 0.0),
-                                          float(rng.uniform(0, 2 * np.pi)), seed))
+                                          float(rng.uniform(0, 2 * np.pi)), seed, variant))
                 break
     return placed
 

@@ -4,6 +4,9 @@ Every builder has the same signature so ``ObjectKind`` can name it as data::
 
     builder(client, rgba, position, yaw, rng) -> tuple[int, ...]   # pybullet body ids
 
+A builder that lays its object out in more than one way also takes ``variant`` (a keyword the
+scene sampler sets, ``SceneObject.variant``): the rope's "heap", the ring's "on rod".
+
 position: (x, y, z0) world metres, (x, y) the object's centre on the table and z0 the height of the
 surface it rests on (0 on the table; a block in a bowl rests a little higher); each builder adds its
 own centre height. yaw: rad about world z. rng: the object's own generator (sizes, variants), so a
@@ -44,10 +47,10 @@ def bowl(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> t
     return (assets.add_bowl(client, rgba, _at(position, 0.0), yaw),)
 
 
-def ring(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> tuple[int, ...]:
+def ring(client: int, rgba, position, yaw: float, rng: np.random.Generator, variant: str = "") -> tuple[int, ...]:
     """A Towers-of-Hanoi disk of one of the three sizes, or the kitting "ring" shape: both tasks
-    call it "the {colour} ring"."""
-    if rng.random() < 0.5:
+    call it "the {colour} ring". variant "on rod": always a disk (it is threaded on a stand's rod)."""
+    if variant == "on rod" or rng.random() < 0.5:
         outer = float(rng.choice(assets.RING_OUTER))
         return (assets.add_ring(client, outer, rgba, _at(position, assets.RING_THICKNESS / 2), yaw),)
     return (shapes.add_shape(client, RING_SHAPE_ID, rgba, _at(position, shapes.SHAPE_HEIGHT / 2), yaw),)
@@ -83,10 +86,15 @@ def pile(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> t
                  for ri, ai in zip(r, a))
 
 
-def rope(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> tuple[int, ...]:
+def rope(client: int, rgba, position, yaw: float, rng: np.random.Generator, variant: str = "") -> tuple[int, ...]:
     """The align-rope bead chain (white ends, ``rgba`` inner beads) laid flat along a circular arc
-    that turns by 90-270 degrees, centred on ``position`` (its bounding circle is <= 0.13 m)."""
+    that turns by 90-270 degrees, centred on ``position`` (its bounding circle is <= 0.13 m).
+    variant "heap": piled up as it lies when an align-rope episode starts (``rope_heap``)."""
     beads = add_rope(client, position[:2], rgba, rng)
+    if variant == "heap":
+        for bead, xyz in zip(beads, rope_heap(position, rng, len(beads))):
+            p.resetBasePositionAndOrientation(bead, [float(v) for v in xyz], [0, 0, 0, 1], physicsClientId=client)
+        return tuple(beads)
     turn = rng.uniform(0.5 * np.pi, 1.5 * np.pi) * rng.choice([-1.0, 1.0])
     s = np.arange(len(beads)) * SPACING                       # arc length of each bead (m)
     radius = s[-1] / abs(turn)
@@ -99,6 +107,30 @@ def rope(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> t
         p.resetBasePositionAndOrientation(bead, [float(x), float(y), float(position[2]) + BEAD_HALF], [0, 0, 0, 1],
                                           physicsClientId=client)
     return tuple(beads)
+
+
+HEAP_RADIUS = 0.035
+"""m: the beads of a heap lie within this of its centre (align-rope's collapsed column covers 6-9 cm)."""
+
+
+def rope_heap(position, rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 3) world bead centres of a collapsed rope: a chain whose xy steps are 0.8-1 bead
+    spacing (the links may tilt a little), folded back into a disk of ``HEAP_RADIUS``, each bead resting on
+    the table or on top of the earlier beads under it (up to two layers high)."""
+    centre = np.asarray(position[:2], float)
+    xy = [centre + rng.uniform(-0.5, 0.5, 2) * HEAP_RADIUS]
+    for _ in range(n - 1):
+        a = rng.uniform(0, 2 * np.pi)
+        step = SPACING * rng.uniform(0.8, 1.0) * np.array([np.cos(a), np.sin(a)])
+        q = xy[-1] + step
+        if np.hypot(*(q - centre)) > HEAP_RADIUS:  # fold back towards the centre
+            q = xy[-1] - step
+        xy.append(q)
+    out = np.zeros((n, 3))
+    for i, q in enumerate(xy):
+        under = sum(np.hypot(*(q - xy[j])) < 2 * BEAD_HALF for j in range(i))
+        out[i] = (*q, float(position[2]) + BEAD_HALF * (1 + 2 * min(under, 2)))
+    return out
 
 
 def stand_tile(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> tuple[int, ...]:

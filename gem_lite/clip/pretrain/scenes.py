@@ -66,7 +66,7 @@ class SceneRenderer:
             for o in objects:
                 kind = OBJECT_KINDS[o.kind]
                 built = kind.builder(self.client, label_rgba(o.colour), o.position, o.yaw,
-                                     np.random.default_rng(o.seed))
+                                     np.random.default_rng(o.seed), **({"variant": o.variant} if o.variant else {}))
                 bodies += built
                 pose = (o.position[0], o.position[1], o.yaw)
                 labels.append(Label(tuple(built), class_id(o.colour, kind.name), pose))

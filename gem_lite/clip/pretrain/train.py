@@ -102,7 +102,13 @@ V3 = replace(V2, model="tiny-sim-v3", steps=4000)
 48 px, width 24, one block per stage) instead of the ViT, and twice the steps. The 400-step pilots
 (``benchmarks/clip_v2_pilots.md``) put it at 22.0 / 25.6 % on val crops against the ViT's 14.3 / 18.6
 for less CPU per step (0.59 vs 0.67 CPU-s)."""
-PRESETS: dict[str, PretrainConfig] = {tiny_clip.MODEL_NAME: PretrainConfig(), "tiny-sim-v2": V2, "tiny-sim-v3": V3}
+V4 = replace(V3, model="tiny-sim-v4", scenes=replace(V3.scenes, rope_heap=0.5, on_rod=0.5))
+"""tiny-sim v4: v3 with two layouts its scenes lacked, found by looking at v3's maps on val scenes
+(``benchmarks/clip_v2_pilots.md``): the rope piled up as align-rope starts (v3 had seen only laid-out
+arcs; its "rope" map was lower on the heap than on the bare table) and rings threaded on a Hanoi
+rod (v3 had seen rings only lying on the table)."""
+PRESETS: dict[str, PretrainConfig] = {tiny_clip.MODEL_NAME: PretrainConfig(), "tiny-sim-v2": V2, "tiny-sim-v3": V3,
+                                      "tiny-sim-v4": V4}
 """``gem-lite clip-pretrain --model NAME`` starts from ``PRESETS[NAME]``; other flags override it."""
 
 
