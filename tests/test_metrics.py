@@ -95,6 +95,17 @@ def test_an_argmax_inside_an_outline_counts_only_when_the_target_is_an_outline()
     assert not argmax_on_target(centre, seg, [8], outline=True)[1]  # another body's outline
 
 
+def test_an_argmax_on_unseen_cells_takes_the_nearest_seen_label():
+    seg = np.zeros((30, 30), int)
+    seg[8:22, 8:22] = 5           # a mug seen from above ...
+    seg[11:19, 11:19] = -1        # ... whose inside no camera saw (8 x 8 cells)
+    inside = _peak(seg.shape, 15, 15)
+    assert argmax_on_target(inside, seg, [5])[1]       # the rim, 4 cells away, decides
+    assert not argmax_on_target(inside, seg, [6])[1]   # control: another body
+    seg[8:22, 8:22][seg[8:22, 8:22] == 5] = 0          # control: the same hole in bare table
+    assert not argmax_on_target(inside, seg, [5])[1]
+
+
 def test_enclosed_area_is_the_filled_rotated_square():
     seg = _outline_scene(angle=0.3)
     area = metrics.enclosed_area(seg == 7)

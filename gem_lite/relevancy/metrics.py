@@ -82,8 +82,9 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
                      outline: bool = False) -> tuple[tuple[int, int], bool]:
     """((row u, column v) of the map's argmax, whether the top-down segmentation there is in ``bodies``).
 
-    A cell no camera saw has segmentation -1 (pinholes at 240 x 320 views); there the 3 x 3
-    neighbourhood decides, so a hole inside the target does not count as a miss. outline: the
+    A cell no camera saw has segmentation -1 (pinholes at 240 x 320 views, the inside of a mug);
+    there the nearest seen cells decide (the smallest square around it that holds one), so a hole
+    inside the target does not count as a miss. outline: the
     bodies are an outline or a pile (``info['place_outline']``, ``info['pick_outline']``); the
     area they enclose (``enclosed_area``) is on target too.
     """
@@ -91,8 +92,17 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
     target = np.isin(segmentation, [int(b) for b in bodies])
     if outline:
         target = enclosed_area(target)
-    hit = target[u, v] if segmentation[u, v] != -1 else target[max(u - 1, 0):u + 2, max(v - 1, 0):v + 2].any()
-    return (int(u), int(v)), bool(hit)
+    return (int(u), int(v)), bool(target[u, v] if segmentation[u, v] != -1 else _nearest_seen(segmentation, target, u, v))
+
+
+def _nearest_seen(segmentation: np.ndarray, target: np.ndarray, u: int, v: int) -> bool:
+    """Whether a target cell is among the seen cells nearest to (u, v) (Chebyshev rings)."""
+    for k in range(1, max(segmentation.shape)):
+        window = np.s_[max(u - k, 0):u + k + 1, max(v - k, 0):v + k + 1]
+        seen = segmentation[window] != -1
+        if seen.any():
+            return bool(target[window][seen].any())
+    return False
 
 
 def role_targets(info: dict) -> tuple[tuple[list, bool], tuple[list, bool]]:
