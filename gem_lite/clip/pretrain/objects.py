@@ -115,8 +115,8 @@ HEAP_RADIUS = 0.035
 
 def rope_heap(position, rng: np.random.Generator, n: int) -> np.ndarray:
     """(n, 3) world bead centres of a collapsed rope: a chain whose xy steps are 0.8-1 bead
-    spacing (the links may tilt a little), folded back into a disk of ``HEAP_RADIUS``, each bead resting on
-    the table or on top of the earlier beads under it (up to two layers high)."""
+    spacing (the links may tilt a little), folded back into a disk of ``HEAP_RADIUS``; each bead
+    rests on the table or on the earlier beads under it (three layers at most)."""
     centre = np.asarray(position[:2], float)
     xy = [centre + rng.uniform(-0.5, 0.5, 2) * HEAP_RADIUS]
     for _ in range(n - 1):
