@@ -106,6 +106,14 @@ def test_shipped_v3_checkpoint_is_the_default_and_matches_its_recipe():
     assert BACKENDS["tiny-sim-v3"].checkpoint.stat().st_size <= 16e6  # the size limit
 
 
+def test_shipped_v4_checkpoint_matches_its_recipe():
+    backend = load_backend("tiny-sim-v4", "cpu")
+    trained = pretrain.PretrainConfig.from_dict(backend.meta["config"])
+    assert trained == pretrain.V4 and trained.scenes.rope_heap > 0 and trained.scenes.on_rod > 0
+    assert backend.meta["steps_done"] == pretrain.V4.steps and not backend.meta["stopped_early"]
+    assert BACKENDS["tiny-sim-v4"].checkpoint.stat().st_size <= 16e6
+
+
 def test_batches_are_a_function_of_the_seed(pool):
     def draw(seed):
         return sample_batch(pool, np.random.default_rng(seed), 24, 48, MEAN, STD, TINY.crops, TINY.batch)
@@ -267,3 +275,13 @@ def test_a_ring_on_a_rod_renders_on_the_stand(tmp_path):
     u, v = obs.top_down.grid.xy_to_pix(0.5 + 0.022, 0.0)  # on the disk, 2.2 cm from the rod
     assert seg[u, v] in labels[1].bodies  # the disk covers the tile there, seen from above
     assert obs.top_down.heightmap[u, v] > data.HANOI_TILE_TOP
+
+
+def test_pretrain_refuses_an_unregistered_backend_before_rendering(monkeypatch):
+    from gem_lite.clip import backends
+    from gem_lite.clip.pretrain import scenes
+
+    monkeypatch.setattr(backends, "BACKENDS", {k: v for k, v in BACKENDS.items() if k != "tiny-sim-v2"})
+    monkeypatch.setattr(scenes, "render_pool", lambda *a, **k: pytest.fail("rendered before the check"))
+    with pytest.raises(ValueError, match="no backend entry; add it to gem_lite.clip.backends.BACKENDS"):
+        pretrain.pretrain(TINY, write=False, progress=False)

@@ -14,6 +14,8 @@ key                         open_clip model / weights                   note
 tiny-sim-v3 (default)       ``tiny-sim-v3`` + ``assets/tiny_sim_v3...`` ResNet 48 px, trained by the kit
 tiny-sim                    ``tiny-sim`` + ``assets/tiny_sim_clip.pt``  the first bundled model (ViT 32 px)
 tiny-sim-v2                 ``tiny-sim-v2`` + ``assets/tiny_sim_v2...`` ViT 48 px, v3's data recipe
+tiny-sim-v4                 ``tiny-sim-v4`` + ``assets/tiny_sim_v4...`` v3 + rope heaps, rings on rods:
+                                                                        align-rope better, Hanoi worse
 ViT-B-32/openai             ``ViT-B-32-quickgelu`` / ``openai``         the original CLIP; GEM-like crops
 ViT-B-16/laion2b_s34b_b88k  ``ViT-B-16`` / ``laion2b_s34b_b88k``        LERF's choice; finer patch grid
 RN50/openai                 ``RN50-quickgelu`` / ``openai``             CLIPort's frozen encoder (parity)
@@ -43,6 +45,7 @@ OPENAI_STD = (0.26862954, 0.26130258, 0.27577711)
 TINY_SIM_CHECKPOINT = ASSETS_DIR / "tiny_sim_clip.pt"
 TINY_SIM_V2_CHECKPOINT = ASSETS_DIR / "tiny_sim_v2_clip.pt"
 TINY_SIM_V3_CHECKPOINT = ASSETS_DIR / "tiny_sim_v3_clip.pt"
+TINY_SIM_V4_CHECKPOINT = ASSETS_DIR / "tiny_sim_v4_clip.pt"
 
 
 class BackendUnavailableError(StateError):
@@ -88,6 +91,11 @@ BACKENDS: dict[str, BackendSpec] = {
         "tiny-sim v3: v2's data recipe with a small ResNet image tower (48 px), trained by "
         "`gem-lite clip-pretrain --model tiny-sim-v3`",
         negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_V3_CHECKPOINT),
+    "tiny-sim-v4": BackendSpec(
+        "tiny-sim-v4", "tiny-sim-v4", None,
+        "tiny-sim v4: v3 with ropes piled up and rings on Hanoi rods among its scenes, trained by "
+        "`gem-lite clip-pretrain --model tiny-sim-v4`",
+        negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_V4_CHECKPOINT),
     "ViT-B-32/openai": BackendSpec(
         "ViT-B-32/openai", "ViT-B-32-quickgelu", "openai",
         "OpenAI CLIP ViT-B/32 (QuickGELU as trained); ~600 MB, needs one online download"),

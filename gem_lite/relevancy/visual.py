@@ -39,7 +39,7 @@ from ..errors import InputError
 from .textual import PatchEmbeddings, _to_numpy, patch_scores
 from .patches import unpatchify
 
-RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.983, "tiny-sim-v3": 0.99}
+RETRIEVAL_THRESHOLDS = {"tiny-sim": 0.983, "tiny-sim-v3": 0.99, "tiny-sim-v4": 0.96}
 """tau per backend name (Eq. 2). tiny-sim (bundled 32 px checkpoint, 313 classes), against the 42
 keys "{colour} {block|bowl|ring|mug|box|square}" of the train colours: every paraphrase ("the red
 block", "a red bowl", "the red boxes") retrieves its own key with cosine >= 0.9891 (>= 0.9924 with
@@ -50,8 +50,9 @@ below (the previous 2-kind checkpoint had 0.9992 with margins of 0.0001-0.0002).
 block" scores 0.9977 with "red block" and is retrieved: it names red blocks (packing-boxes-pairs).
 tiny-sim's text tower still leans on the colour word, so recalibrate after retraining.
 tiny-sim-v3 (the default, `benchmarks/calibrate_tau.py`): paraphrases >= 0.9994 to their key, the
-closest wrong phrase "red" 0.9386; 0.99 lies in that gap. Other models: DEFAULT_RETRIEVAL_THRESHOLD
-until calibrated."""
+closest wrong phrase "red" 0.9386; 0.99 lies in that gap. tiny-sim-v4 (same script): paraphrases
+>= 0.9999, the closest wrong phrase "a red" 0.9202; 0.96 is the midpoint. Other models:
+DEFAULT_RETRIEVAL_THRESHOLD until calibrated."""
 DEFAULT_RETRIEVAL_THRESHOLD = 0.95
 
 CALIBRATION_KINDS = ("block", "bowl", "ring", "mug", "box", "square")

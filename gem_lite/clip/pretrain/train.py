@@ -362,6 +362,9 @@ def pretrain(cfg: PretrainConfig = PretrainConfig(), out: str | Path | None = No
     from ..backends import BACKENDS, ClipBackend
     from .scenes import render_pool
 
+    if cfg.model not in BACKENDS:  # checked now: the evaluation after training loads it as a backend
+        raise InputError(f"model {cfg.model!r} has a config but no backend entry; add it to "
+                         "gem_lite.clip.backends.BACKENDS (name, description, checkpoint) before training")
     out = Path(out) if out is not None else BACKENDS[cfg.model].checkpoint
     device = resolve_device(device)
     torch.set_num_threads(cfg.threads)
