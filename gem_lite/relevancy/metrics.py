@@ -84,15 +84,16 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
 
     A cell no camera saw has segmentation -1 (pinholes at 240 x 320 views, the inside of a mug);
     there the nearest seen cells decide (the smallest square around it that holds one), so a hole
-    inside the target does not count as a miss. outline: the
-    bodies are an outline or a pile (``info['place_outline']``, ``info['pick_outline']``); the
-    area they enclose (``enclosed_area``) is on target too.
+    inside the target does not count as a miss. outline: the bodies are an outline or a pile
+    (``info['place_outline']``, ``info['pick_outline']``); the area they enclose
+    (``enclosed_area``) is on target too.
     """
     u, v = np.unravel_index(int(np.argmax(relevancy)), relevancy.shape)
     target = np.isin(segmentation, [int(b) for b in bodies])
     if outline:
         target = enclosed_area(target)
-    return (int(u), int(v)), bool(target[u, v] if segmentation[u, v] != -1 else _nearest_seen(segmentation, target, u, v))
+    hit = target[u, v] if segmentation[u, v] != -1 else _nearest_seen(segmentation, target, u, v)
+    return (int(u), int(v)), bool(hit)
 
 
 def _nearest_seen(segmentation: np.ndarray, target: np.ndarray, u: int, v: int) -> bool:
