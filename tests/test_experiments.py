@@ -13,7 +13,7 @@ from gem_lite.clip.backends import DEFAULT_BACKEND
 from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entries
 from gem_lite.experiments.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
-from gem_lite.experiments.report import load_records, report_markdown, sample_efficiency, score_interval, write_report
+from gem_lite.experiments.report import _step_cpu_s, load_records, report_markdown, sample_efficiency, score_interval, write_report
 from gem_lite.experiments.runner import finished_record, record_path, run_cell
 from gem_lite.models import Ablation
 from gem_lite.sim.tasks import TASKS
@@ -288,6 +288,19 @@ def test_a_cell_measured_with_an_earlier_clip_stays_on_the_page_named_and_left_t
     assert f"| {SEEN} | GEM | 75.0 |" in text and f"| 4 | {DEFAULT_BACKEND} | 94.0 |" in text
     assert "| 1 | 84 | 1 | 83 |" in text
     assert sample_efficiency(load_records(tmp_path))["gem-10"]["clip"] == DEFAULT_BACKEND
+
+
+def test_the_budget_prices_a_step_by_its_task():
+    def record(model: str, task: str, cpu_per_step: float) -> dict:
+        return {"cell": {"model": model}, "episodes": [{"task": task, "steps": 10, "cpu_s": 10 * cpu_per_step}]}
+    piles, bowl = "separating-piles-seen-colors", SEEN
+    records = [record("gem", bowl, 1.0), record("gem", piles, 3.0), record("cliport", bowl, 2.0)]
+    assert _step_cpu_s("gem", piles, records) == 3.0  # measured on that task
+    assert _step_cpu_s("cliport", bowl, records) == 2.0
+    assert _step_cpu_s("cliport", piles, records) == 3.0  # cliport's 2.0 x GEM's piles / mean step (3 / 2)
+    assert _step_cpu_s("cliport", "align-rope", records) == 2.0  # no model measured there: the mean step
+    # an unmeasured model: the README's prior x the mean of GEM's (1 / 2) and cliport's (2 / 2) bowl ratios
+    assert _step_cpu_s("transporter-lan", bowl, records) == pytest.approx(0.85 * 0.75)
 
 
 def test_score_interval_is_a_bootstrap_inside_the_reward_range():

@@ -158,23 +158,42 @@ def _steps(task: str, records: list[dict]) -> float:
     return float(np.mean(seen)) if seen else STEP_BUDGET[next(f for f in STEP_BUDGET if task.startswith(f))]
 
 
+def _per_step(episodes: list[dict]) -> float | None:
+    steps = sum(ep["steps"] for ep in episodes)
+    return sum(ep["cpu_s"] for ep in episodes) / steps if steps else None
+
+
+def _step_cpu_s(model: str, task: str, records: list[dict]) -> float:
+    """CPU seconds per test step of ``model`` on ``task``: measured there; else the model's mean
+    step (or the README's prior) times how much dearer a step of ``task`` was than the mean for the
+    models measured on it (a push or rope step costs several pick-and-place steps)."""
+    by_model: dict[str, list[dict]] = {}
+    for r in records:
+        by_model.setdefault(r["cell"]["model"], []).extend(r["episodes"])
+    on_task = {m: [ep for ep in eps if ep["task"] == task] for m, eps in by_model.items()}
+    if on_task.get(model):
+        return _per_step(on_task[model])
+    ratios = [_per_step(on_task[m]) / _per_step(by_model[m]) for m in on_task if on_task[m]]
+    mean_step = _per_step(by_model.get(model, [])) or PRIOR_STEP_CPU_S[model]
+    return mean_step * (float(np.mean(ratios)) if ratios else 1.0)
+
+
 def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
     """CPU seconds a cell not run yet should take. Training: the median of the measured cells of the
-    same model, demos, steps and number of tasks; else the README's prior per model plus the
-    relevancy of every demo observation. Evaluation: episodes x steps per episode x CPU per step
-    of the model, measured where possible."""
+    same model, demos, steps and tasks (else number of tasks); else the README's prior per model
+    plus the relevancy of every demo observation. Evaluation: episodes x steps per episode x CPU
+    per step of the model on each task (``_step_cpu_s``)."""
     like = [r for r in records if (r["cell"]["model"], r["cell"]["demos"], r["cell"]["steps"], len(r["cell"]["train_tasks"]))
             == (cell.model, cell.demos, cell.steps, len(cell.train_tasks))]
+    like = [r for r in like if tuple(r["cell"]["train_tasks"]) == cell.train_tasks] or like
     if like:
         train_s = median(r["collect"]["cpu_s"] + r["train"]["cpu_s"] for r in like)
     else:
         observations = sum((cell.demos + cell.val_demos) * _steps(t, records) for t in cell.train_tasks)
         train_s = (PRIOR_TRAIN_CPU_S[cell.model] * cell.steps / 800 * len(cell.train_tasks)
                    + PRIOR_OBS_CPU_S[cell.model] * observations)
-    episodes = [ep for r in records if r["cell"]["model"] == cell.model for ep in r["episodes"]]
-    steps = sum(ep["steps"] for ep in episodes)
-    step_s = sum(ep["cpu_s"] for ep in episodes) / steps if steps else PRIOR_STEP_CPU_S[cell.model]
-    return train_s + step_s * cell.episodes * sum(_steps(t, records) for t in cell.eval_tasks)
+    return train_s + sum(_step_cpu_s(cell.model, t, records) * cell.episodes * _steps(t, records)
+                         for t in cell.eval_tasks)
 
 
 def budget_markdown(records: dict[str, dict]) -> list[str]:
@@ -182,8 +201,9 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
     lines = ["", "## Budget plan", "",
              "CPU hours per table: measured (collect + train + evaluation CPU of the records) for the cells "
              "run, estimated for the rest (`report.estimate_cpu_s`: training as the median measured cell of the "
-             "same model, demos and steps, else the README's 10-demo figures plus 1 s of relevancy per demo "
-             "observation; evaluation as episodes x steps x CPU per step, measured where possible). Hours on "
+             "same model, demos, steps and tasks, else the README's 10-demo figures plus 1 s of relevancy per demo "
+             "observation; evaluation as episodes x steps x CPU per step of the model on that task, measured where "
+             "possible). Hours on "
              "2 cores = CPU hours / 2 (`--workers 2`). Cells shared by tables count in each. A cell counts as run "
              f"only with the default CLIP ({DEFAULT_BACKEND}); one measured with an earlier CLIP is still shown in "
              "the tables, with that CLIP named, but is left to run.", "",
