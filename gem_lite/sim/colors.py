@@ -24,7 +24,7 @@ EVAL_COLORS = ("blue", "red", "green", "orange", "purple", "pink", "white")
 """blue, red and green are in both; orange, purple, pink and white are never seen in training."""
 
 UNSEEN_MEANING = ("Unseen colours are unseen in the demonstrations only, as in the paper (whose CLIP saw every "
-                  "colour on the internet): the bundled tiny-sim CLIP was pretrained on the kit's own renders "
+                  "colour on the internet): the bundled tiny-sim CLIPs were pretrained on the kit's own renders "
                   "with all 11 colours.")
 """The sentence every results table prints beside its seen / unseen scores."""
 
