@@ -19,6 +19,7 @@ from gem_lite.clip.pretrain.data import (CLASS_KIND, EMPTY_CLASS, BatchConfig, C
 from gem_lite.clip.pretrain.scenes import render_pool
 from gem_lite.clip.tiny_clip import CheckpointMismatchError
 from gem_lite.errors import DataError
+from gem_lite.sim.assets import HANOI_TILE_HEIGHT
 
 MEAN, STD = (0.5,) * 3, (0.25,) * 3
 TINY = replace(pretrain.V2, steps=4, warmup=2, batch_size=12, n_scenes=2, n_eval_scenes=1, checkpoint_every=2)
@@ -260,7 +261,7 @@ def test_v4_scenes_hold_rope_heaps_and_rings_on_rods_and_earlier_recipes_none():
         for o in (o for o in scene if o.variant == "on rod"):
             assert o.kind == ring
             rods = [s.position[:2] for s in scene if s.kind == side]
-            assert o.position[:2] in rods and o.position[2] >= data.HANOI_TILE_TOP  # on a rod, on the tile
+            assert o.position[:2] in rods and o.position[2] >= HANOI_TILE_HEIGHT  # on a rod, on the tile
 
 
 def test_a_ring_on_a_rod_renders_on_the_stand(tmp_path):
@@ -268,13 +269,13 @@ def test_a_ring_on_a_rod_renders_on_the_stand(tmp_path):
 
     side, ring = data.kind_index("hanoi side"), data.kind_index("ring")
     scene = [data.SceneObject(side, "darker brown side", (0.5, 0.0, 0.0), 0.3, 1),
-             data.SceneObject(ring, "red", (0.5, 0.0, data.HANOI_TILE_TOP), 0.0, 2, "on rod")]
+             data.SceneObject(ring, "red", (0.5, 0.0, HANOI_TILE_HEIGHT), 0.0, 2, "on rod")]
     with SceneRenderer(robot=False) as r:
         obs, labels = r.render(scene)
     seg = obs.top_down.segmentation
     u, v = obs.top_down.grid.xy_to_pix(0.5 + 0.022, 0.0)  # on the disk, 2.2 cm from the rod
     assert seg[u, v] in labels[1].bodies  # the disk covers the tile there, seen from above
-    assert obs.top_down.heightmap[u, v] > data.HANOI_TILE_TOP
+    assert obs.top_down.heightmap[u, v] > HANOI_TILE_HEIGHT
 
 
 def test_pretrain_refuses_an_unregistered_backend_before_rendering(monkeypatch):

@@ -163,7 +163,7 @@ def add_stacking_stand(client: int, position, yaw: float, browns) -> tuple[int, 
                          fixed=True) for y, rgba in zip(STAND_TILE_Y, browns))
 
 
-HANOI_TILE = 0.12  # m, side of a Hanoi tile (1 cm thick)
+HANOI_TILE, HANOI_TILE_HEIGHT = 0.12, 0.01  # m, side and thickness of a Hanoi tile (its top: z = 0.01)
 HANOI_ROD_Y = (-0.12, 0.0, 0.12)  # rod (and tile) centres along the stand's y
 HANOI_ROD = (0.005, 0.05, 0.03)  # rod radius, length and centre height above the tile centre (m)
 
@@ -174,7 +174,7 @@ def add_hanoi_stand(client: int, position, yaw: float, browns) -> tuple[int, int
     (lightest first). ``position``: the middle tile's centre (z = 0.005). Returns the three
     tile-and-rod ids, one per rod, so a place phrase such as "the lighter brown side" names one body."""
     radius, length, height = HANOI_ROD
-    shapes = [("box", (HANOI_TILE / 2, HANOI_TILE / 2, 0.005), (0, 0, 0), 0.0),
+    shapes = [("box", (HANOI_TILE / 2, HANOI_TILE / 2, HANOI_TILE_HEIGHT / 2), (0, 0, 0), 0.0),
               ("cylinder", (radius, length), (0, 0, height), 0.0)]
     return tuple(_compound(client, shapes, rgba, local_to_world(position, yaw, (0, y, 0)), yaw, 0.0, friction=0.5)
                  for y, rgba in zip(HANOI_ROD_Y, browns))

@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 
 from ...config import ConfigBase
-from ...sim.assets import MUG_RADIUS, RING_THICKNESS
+from ...sim.assets import HANOI_TILE_HEIGHT, MUG_RADIUS, RING_THICKNESS
 from ...sim.colors import BROWNS, COLORS, EVAL_COLORS, TRAIN_COLORS, rgba
 from ...sim.shapes import SHAPE_NAMES
 from . import objects as B
@@ -246,7 +246,6 @@ class SceneConfig(ConfigBase):
 
 
 BOWL_LIFT = 0.004  # m: a block in a bowl rests on the bowl's floor
-HANOI_TILE_TOP = 0.01  # m: a ring on a rod rests on the Hanoi tile (``sim.assets.add_hanoi_stand``)
 
 
 def _in_bowl(rng: np.random.Generator, placed: list[SceneObject]) -> np.ndarray | None:
@@ -273,7 +272,7 @@ def _on_rod(rng: np.random.Generator, placed: list[SceneObject]) -> tuple[float,
     stacked = sum(o.kind == ring and o.position[:2] == s.position[:2] for o in placed)
     if stacked >= 3:
         return None
-    return s.position[0], s.position[1], HANOI_TILE_TOP + stacked * RING_THICKNESS
+    return s.position[0], s.position[1], HANOI_TILE_HEIGHT + stacked * RING_THICKNESS  # on the tile
 
 
 def random_scene(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> list[SceneObject]:

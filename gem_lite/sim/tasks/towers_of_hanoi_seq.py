@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...perception.instructions import template_of
-from ..assets import HANOI_ROD, HANOI_ROD_Y, HANOI_TILE, RING_OUTER, add_hanoi_stand, add_ring, local_to_world
+from ..assets import HANOI_ROD, HANOI_ROD_Y, HANOI_TILE, HANOI_TILE_HEIGHT, RING_OUTER, add_hanoi_stand, add_ring, local_to_world
 from ..colors import BROWNS, rgba, split_colors
 from .task import Goal, Target, Task, spawn_footprint
 
@@ -48,7 +48,7 @@ class TowersOfHanoiSeq(Task):
     def build(self, env, rng: np.random.Generator, split: str) -> None:
         side, radius = spawn_footprint((HANOI_TILE, 3 * HANOI_TILE))
         xy, yaw = env.random_pose(side, rng)
-        stand_pos = (*xy, 0.005)
+        stand_pos = (*xy, HANOI_TILE_HEIGHT / 2)  # the tiles rest on the table
         browns = [BROWNS[b] + (1.0,) for b in ("lightbrown", "brown", "darkbrown")]
         stands = add_hanoi_stand(env.client, stand_pos, yaw, browns)
         for body, y, name in zip(stands, HANOI_ROD_Y, ROD_NAMES):  # the middle one's circle covers the stand
