@@ -11,6 +11,7 @@ from gem_lite.experiments import episodes as episodes_module
 from gem_lite.experiments import runner
 from gem_lite.clip.backends import DEFAULT_BACKEND
 from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entries
+from gem_lite.experiments.claims import claims_markdown
 from gem_lite.experiments.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
 from gem_lite.experiments.report import _step_cpu_s, load_records, report_markdown, sample_efficiency, score_interval, write_report
@@ -301,6 +302,52 @@ def test_the_budget_prices_a_step_by_its_task():
     assert _step_cpu_s("cliport", "align-rope", records) == 2.0  # no model measured there: the mean step
     # an unmeasured model: the README's prior x the mean of GEM's (1 / 2) and cliport's (2 / 2) bowl ratios
     assert _step_cpu_s("transporter-lan", bowl, records) == pytest.approx(0.85 * 0.75)
+
+
+def write_scores(results: Path, table: int, row: str, family: str, rewards: dict[str, float]) -> None:
+    """A hand-written record of ``table``'s 10-demo entry ``row`` on ``family``: every test episode of
+    variant v (two per variant) earns ``rewards[v]``; only the fields the claims read."""
+    cell = next(e.cell for e in table_entries(table) if e.row == row and e.demos == 10
+                and e.cell.train_tasks[0].startswith(family))
+    record = {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())),
+              "scores": {v: 100.0 * rewards[v] for v in cell.eval_tasks}}
+    path = record_path(results, cell)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record))
+
+
+def claim(results: Path, start: str) -> str:
+    return next(line for line in claims_markdown(load_records(results)) if line.startswith(start))
+
+
+def test_the_claims_are_checked_on_the_measured_cells(tmp_path):
+    bowl, pyramid = "put-block-in-bowl", "stack-block-pyramid-seq"
+    assert claim(tmp_path, "- **GEM at least").endswith("0 of 0 measured; not measured: 14.")
+    write_scores(tmp_path, 1, "gem", bowl, {SEEN: 1.0, UNSEEN: 0.8})  # paper's GEM: 94.0 / 87.7
+    assert "1 of 2 measured (put-block-in-bowl seen 100.0 vs 94.0); not measured: 12." in claim(tmp_path, "- **GEM at")
+    write_scores(tmp_path, 1, "transporter-lan", bowl, {SEEN: 0.5, UNSEEN: 0.3})
+    write_scores(tmp_path, 1, "cliport", bowl, {SEEN: 0.5, UNSEEN: 0.9})  # beats GEM on unseen
+    line = claim(tmp_path, "- **GEM above both")
+    assert "does not hold on the 1 of 7 cases measured: put-block-in-bowl unseen 80.0 vs 30.0 / 90.0 (no)" in line
+    assert "on 1 of the 2 variants where all three are measured (16 in all)" in claim(tmp_path, "- GEM above both")
+    write_scores(tmp_path, 1, "cliport", bowl, {SEEN: 0.5, UNSEEN: 0.7})  # mutation control: now GEM leads
+    assert "holds on the 1 of 7" in claim(tmp_path, "- **GEM above both")
+
+    full, gone = f"{pyramid}-seen-colors", f"{pyramid}-unseen-colors"
+    assert claim(tmp_path, "- Table III, no-relevancy").endswith("not measured.")
+    write_scores(tmp_path, 3, "none", pyramid, {full: 0.9, gone: 0.8})
+    write_scores(tmp_path, 3, "no-relevancy", pyramid, {full: 0.85, gone: 0.3})  # unseen 30 < 40: collapsed
+    assert ": holds (seen 90.0 -> 85.0, unseen 80.0 -> 30.0)" in claim(tmp_path, "- Table III, no-relevancy")
+    write_scores(tmp_path, 3, "no-relevancy", pyramid, {full: 0.85, gone: 0.5})  # 50 >= 40: not collapsed
+    assert ": does not hold" in claim(tmp_path, "- Table III, no-relevancy")
+    write_scores(tmp_path, 3, "no-steerable-kernel", pyramid, {full: 0.1, gone: 0.5})  # seen only
+    assert ": does not hold" in claim(tmp_path, "- Table III, no-steerable-kernel")
+
+    write_scores(tmp_path, 5, "gem 1 views", bowl, {SEEN: 0.9, UNSEEN: 0.5})  # 3 views (Table I's cell): 100 / 80
+    assert ": holds (3 -> 1: seen +10.0 lost, unseen +30.0 lost)" in claim(tmp_path, "- Table V, GEM with 1 view")
+    write_scores(tmp_path, 5, "gem 1 views", bowl, {SEEN: 0.5, UNSEEN: 0.7})
+    assert ": does not hold" in claim(tmp_path, "- Table V, GEM with 1 view")
+    assert claim(tmp_path, "- Table V, GEM with 2 views").endswith("not measured.")
 
 
 def test_score_interval_is_a_bootstrap_inside_the_reward_range():

@@ -21,6 +21,7 @@ from ..io import atomic_write_bytes
 from .paper import TABLE_V
 from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, record_of, sample_efficiency_cells, table_cells,
                     table_entries)
+from .claims import claims_markdown
 from .multi_table import load_multi_table
 from .runner import cell_cpu_s
 from .studies import STUDY_MODELS, StudyConfig, object_curve, spatial_curve, study_cells
@@ -355,6 +356,7 @@ def report_markdown(records: dict[str, dict], multi: dict | None = None) -> str:
              f"bootstrap over the per-episode rewards ({BOOTSTRAP} resamples, seed 0); diff = ours - paper. "
              "Tables III and V of the paper use 100 demos; ours are shown at 10 and at 100.", "",
              f"{len(records)} cell records; kit commits: {', '.join(commits) or 'none'}."]
+    lines += claims_markdown(records)
     for table in TABLES:
         lines += ["", f"## {TITLES[table]}", "", f"![{TITLES[table]}](table{table}.png)"]
         if table == 5:
