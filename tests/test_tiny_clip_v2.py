@@ -215,7 +215,8 @@ def test_interrupted_run_resumes_to_the_same_weights(pool, tmp_path, monkeypatch
     model = tiny_clip.create(0, 0, name)
     with pytest.raises(KeyboardInterrupt):
         pretrain.train(model, pool, cfg, progress=False, resume=state)
-    assert torch.load(state, weights_only=True)["step"] == 3
+    saved = torch.load(state, weights_only=True)
+    assert saved["step"] == 3 and saved["train_seconds"] > 0  # the interrupted part's time is kept
     monkeypatch.setattr(pretrain, "sample_batch", real)
     with pytest.raises(DataError, match="another config"):
         pretrain.train(tiny_clip.create(0, 0, name), pool, replace(cfg, lr=1e-3), progress=False,
@@ -223,6 +224,7 @@ def test_interrupted_run_resumes_to_the_same_weights(pool, tmp_path, monkeypatch
     resumed = tiny_clip.create(0, 0, name)  # fresh weights: all state comes from the file
     log = pretrain.train(resumed, pool, cfg, progress=False, resume=state)
     assert log["resumed_from_step"] == 3 and log["steps_done"] == 4
+    assert log["total_train_seconds"] == pytest.approx(saved["train_seconds"] + log["train_seconds"], abs=0.01)
     _assert_same(_weights(full), _weights(resumed))
 
 

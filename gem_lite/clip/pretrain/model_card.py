@@ -96,8 +96,14 @@ def render_card(meta: dict, checkpoint: Path) -> str:
     load = ", ".join(f"{x:.1f}" for x in meta["load_average"])
     early = (" **Stopped early by the --minutes cap**: fewer steps than configured."
              if meta.get("stopped_early") else "")
-    resumed = (f" of the last part (the run was resumed at step {meta['resumed_from_step']}; the earlier part's "
-               "time is not in the checkpoint)" if meta.get("resumed_from_step") else "")
+    resumed, total = "", meta.get("total_train_seconds")
+    if meta.get("resumed_from_step") and total is None:
+        resumed = (f" of the last part (the run was resumed at step {meta['resumed_from_step']}; the earlier part's "
+                   "time is not in the checkpoint)")
+    elif meta.get("resumed_from_step"):
+        resumed = (f" (the run was resumed at step {meta['resumed_from_step']}: training is summed over its parts, "
+                   "rendering and total are of the last part)")
+    train_min = (meta["train_seconds"] if total is None else total) / 60
     rows = "\n".join(f"| {name} | {_pct(m.get(key, float('nan')))} | {_pct(e.get(key, float('nan')))} |" for name, key in [
         ("all classes", "all"), ("seen colours (TRAIN_COLORS)", "seen_colours"),
         (f"unseen colours ({', '.join(UNSEEN_COLORS)})", "unseen_colours"), ("top-down map", "top_down"),
@@ -145,7 +151,7 @@ backend to a real CLIP (`load_backend("ViT-B-32/openai")`).
 - Optimiser: AdamW lr {cfg['lr']}, betas {tuple(cfg['betas'])}, weight decay {cfg['weight_decay']} on weight
   matrices only, {cfg['warmup']} warm-up steps then cosine to 0; batch {cfg['batch_size']};
   {meta['steps_done']} of {cfg['steps']} steps.{early}
-- Time{resumed}: rendering {meta['render_seconds'] / 60:.1f} min, training {meta['train_seconds'] / 60:.1f} min, total
+- Time{resumed}: rendering {meta['render_seconds'] / 60:.1f} min, training {train_min:.1f} min, total
   {meta['total_seconds'] / 60:.1f} min, with {cfg['threads']} torch thread(s) on {meta['machine']},
   load average {load} (1/5/15 min) at the end, shared with other jobs (an idle machine is faster).
   torch {meta['torch']}, {meta['date_utc']} UTC. Final training loss {meta['final_loss']:.3f}.

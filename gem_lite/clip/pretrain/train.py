@@ -183,8 +183,9 @@ def _resumable(cfg: PretrainConfig) -> dict:
     return {k: v for k, v in cfg.to_dict().items() if k != "max_minutes"}
 
 
-def _load_state(path: Path, cfg: PretrainConfig, model, opt) -> tuple[int, list[float], dict]:
-    """Restore weights and optimiser from a resume file -> (steps done, losses, sampler state)."""
+def _load_state(path: Path, cfg: PretrainConfig, model, opt) -> tuple[int, list[float], dict, float | None]:
+    """Restore weights and optimiser from a resume file -> (steps done, losses, sampler state,
+    training seconds before it was written; None in a file from before they were kept)."""
     state = load_torch(path, "clip-pretrain resume file", "delete it to start the run from step 0")
     if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
         raise DataError(f"{path} is not a {STATE_FORMAT} file; delete it to start the run from step 0")
@@ -195,17 +196,21 @@ def _load_state(path: Path, cfg: PretrainConfig, model, opt) -> tuple[int, list[
                         "file's settings to resume, or delete it to start anew")
     model.load_state_dict(state["model"])
     opt.load_state_dict(state["optimizer"])
-    return int(state["step"]), list(state["losses"]), state["rng"]
+    return int(state["step"]), list(state["losses"]), state["rng"], state.get("train_seconds")
 
 
-def _save_state(path: Path, cfg: PretrainConfig, model, opt, step: int, losses: list[float], rng_state: dict) -> None:
+def _save_state(path: Path, cfg: PretrainConfig, model, opt, step: int, losses: list[float], rng_state: dict,
+                seconds: float | None) -> None:
     atomic_torch_save(path, {"format": STATE_FORMAT, "config": _resumable(cfg), "model": model.state_dict(),
-                             "optimizer": opt.state_dict(), "step": step, "losses": losses, "rng": rng_state})
+                             "optimizer": opt.state_dict(), "step": step, "losses": losses, "rng": rng_state,
+                             "train_seconds": seconds})
 
 
 def train(model, pool: ContextPool, cfg: PretrainConfig, device: str = "cpu", progress: bool = True,
           resume: str | Path | None = None) -> dict:
-    """Optimise ``model`` in place on ``pool``. Returns a log: steps done, losses, seconds.
+    """Optimise ``model`` in place on ``pool``. Returns a log: steps done, losses, seconds
+    (``train_seconds``: this part; ``total_train_seconds``: every part of a resumed run, None when
+    its resume file predates them).
 
     resume: a resume file (``state_path``); if it exists the run continues from it, and it is
     written every ``cfg.checkpoint_every`` steps, on Ctrl-C (the state of the last finished step)
@@ -218,11 +223,15 @@ def train(model, pool: ContextPool, cfg: PretrainConfig, device: str = "cpu", pr
     size = size[0] if isinstance(size, (tuple, list)) else size
     opt = torch.optim.AdamW(param_groups(model, cfg.weight_decay), lr=cfg.lr, betas=cfg.betas, eps=1e-6)
     resume = Path(resume) if resume is not None else None
-    first, losses = 0, []
+    first, losses, earlier = 0, [], 0.0  # earlier: training seconds of the parts before a resume
     if resume is not None and resume.exists():
-        first, losses, rng.bit_generator.state = _load_state(resume, cfg, model, opt)
+        first, losses, rng.bit_generator.state, earlier = _load_state(resume, cfg, model, opt)
     model.train()
     start, stopped_early, step = time.perf_counter(), False, first
+
+    def seconds() -> float | None:  # training time of every part so far; None: an earlier part's is unknown
+        return None if earlier is None else earlier + time.perf_counter() - start
+
     sampler = rng.bit_generator.state  # the generator as of ``step`` finished steps (saved on Ctrl-C)
     bar = tqdm(total=cfg.steps, initial=first, desc=f"clip-pretrain {cfg.model}", disable=not progress)
     try:
@@ -250,20 +259,20 @@ def train(model, pool: ContextPool, cfg: PretrainConfig, device: str = "cpu", pr
             if step % 20 == 0:
                 bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
             if resume is not None and cfg.checkpoint_every and step % cfg.checkpoint_every == 0 and step < cfg.steps:
-                _save_state(resume, cfg, model, opt, step, losses, sampler)
+                _save_state(resume, cfg, model, opt, step, losses, sampler, seconds())
     except KeyboardInterrupt:
         if resume is not None:
-            _save_state(resume, cfg, model, opt, step, losses[:step], sampler)
+            _save_state(resume, cfg, model, opt, step, losses[:step], sampler, seconds())
             print(f"clip-pretrain interrupted at step {step}: rerun the same command to resume from {resume}")
         raise
     finally:
         bar.close()
     if stopped_early and resume is not None:
-        _save_state(resume, cfg, model, opt, step, losses, sampler)
+        _save_state(resume, cfg, model, opt, step, losses, sampler, seconds())
     model.eval()
     return {"steps_done": len(losses), "final_loss": float(np.mean(losses[-50:])) if losses else float("nan"),
             "train_seconds": time.perf_counter() - start, "stopped_early": stopped_early,
-            "resumed_from_step": first}
+            "resumed_from_step": first, "total_train_seconds": seconds()}
 
 
 @torch.no_grad()
