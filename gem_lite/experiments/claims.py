@@ -8,7 +8,7 @@ The claims:
   both baselines (ours) on every unseen-colours case (the paper: GEM leads on 16 of 18 cases).
 - Table III: without relevancy the unseen score collapses; without the steerable kernel both do.
   A score *collapses* when it falls below half the full model's (the paper: 84.3 -> 21.0 unseen,
-  94.0 -> 7.7 seen), and then holds only if the other split does not (no relevancy: seen 91.7).
+  94.0 -> 7.7 seen); the no-relevancy claim also asks that the seen score does not (94.0 -> 91.7).
 - Table V: with fewer camera views the unseen score drops more than the seen one.
 
 Only records made with the default CLIP count (``cells.record_of(..., other_clip=False)``), as in
@@ -65,8 +65,8 @@ def table_i_lines(records: dict[str, dict], demos: int = 10) -> list[str]:
     return lines
 
 
-def _verdict(holds: bool | None) -> str:
-    return "not measured" if holds is None else ("holds" if holds else "does not hold")
+def _verdict(holds: bool) -> str:
+    return "holds" if holds else "does not hold"
 
 
 def table_iii_lines(records: dict[str, dict], demos: int) -> list[str]:
@@ -107,8 +107,8 @@ def claims_markdown(records: dict[str, dict]) -> list[str]:
     """The page's claims section (markdown lines)."""
     return (["", "## The paper's claims, checked", "",
              "On the records made with the default CLIP, by the point scores (the tables below give the 95 % "
-             f"intervals); a score collapses when it falls below {100 * COLLAPSE:.0f} % of the full model's (`gem_lite/experiments/claims.py`).",
-             ""]
+             f"intervals); a score collapses when it falls below {100 * COLLAPSE:.0f} % of the full model's "
+             "(`gem_lite/experiments/claims.py`).", ""]
             + table_i_lines(records) + table_iii_lines(records, 10) + table_v_lines(records, 10))
 
 

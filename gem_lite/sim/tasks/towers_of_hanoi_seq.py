@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from ...perception.instructions import template_of
-from ..assets import HANOI_ROD, HANOI_ROD_Y, HANOI_TILE, HANOI_TILE_HEIGHT, RING_OUTER, add_hanoi_stand, add_ring, local_to_world
+from ..assets import (HANOI_ROD, HANOI_ROD_Y, HANOI_TILE, HANOI_TILE_HEIGHT, RING_OUTER, add_hanoi_stand, add_ring,
+                      local_to_world)
 from ..colors import BROWNS, rgba, split_colors
 from .task import Goal, Target, Task, spawn_footprint
 
