@@ -187,8 +187,12 @@ def test_3_resume_after_ctrl_c_equals_an_uninterrupted_run(examples, tmp_path, i
         first.train(progress=False)
     resumed = Trainer(tiny_policy(seed=1), examples, CONFIG, checkpoint=ckpt)  # other init: all from the file
     assert resumed.resume() and resumed.step == resumes_at
+    earlier = dict(resumed.earlier_elapsed)
+    assert earlier["cpu_s"] > 0 and earlier["wall_s"] > 0  # the first part's time came with the checkpoint
     resumed.train(progress=False)
     assert [h["loss"] for h in resumed.history] == [h["loss"] for h in straight.history]  # bit for bit
+    assert resumed.elapsed["cpu_s"] > earlier["cpu_s"] and resumed.earlier_elapsed == earlier  # both parts summed
+    assert torch.load(ckpt, weights_only=True)["elapsed"] == resumed.elapsed
     for (name, a), b in zip(straight.policy.state_dict().items(), resumed.policy.state_dict().values()):
         assert torch.equal(a, b), name
 

@@ -104,6 +104,8 @@ def test_a_val_cell_shares_the_checkpoint_and_scores_val_seeds(tiny, monkeypatch
     scored = run_cell(val, root / "results", root / "data", 1, root / "work")
     assert calls == [(SEEN, 1, "val"), (UNSEEN, 1, "val")]
     assert scored["eval"]["split"] == "val" and scored["eval"]["seeds"] == [1]
+    assert scored["train"]["earlier_parts"] == {"wall_s": 50.0, "cpu_s": 40.0}
+    assert 40.0 <= scored["train"]["cpu_s"] < 45.0  # the earlier training counts, this part added nothing much
     assert finished_record(root / "results", cell) == record  # the test record is untouched
 
 
@@ -114,6 +116,7 @@ class _Finished:
         assert Path(ckpt).exists()
         self.step, self.history, self.selection = 10, [{"loss": 0.0}], {}
         self.run = {"train_seeds": [0, 2]}
+        self.earlier_elapsed = {"wall_s": 50.0, "cpu_s": 40.0}  # the training done before this part
 
 
 def test_sample_efficiency_cells_at_10_demos_are_table_i_cells():

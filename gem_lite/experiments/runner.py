@@ -10,7 +10,9 @@ Files:
 | ``WORK/TRAIN_NAME/model.ckpt`` | the checkpoint (resumed by ``training.run.train``; ``Cell.train_name``: cells that differ only in their evaluation share it) |
 | ``WORK/NAME/episodes.json`` | the episodes done so far (an interrupted evaluation resumes from it) |
 
-A cell whose record exists with the same settings is skipped. Every write is atomic. Two cells that
+A cell whose record exists with the same settings is skipped. Every write is atomic. A resumed
+cell's training time adds the training loop of the parts before (``train.earlier_parts``, from
+the checkpoint; None when the checkpoint predates it, and then only this part is counted). Two cells that
 share a checkpoint must not run at the same time (the second would resume a checkpoint being written).
 """
 from __future__ import annotations
@@ -130,6 +132,9 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     t0, c0 = time.perf_counter(), time.process_time()
     trainer = train(cell.spec(), data_dir, ckpt, cell.train_config(), progress=progress)
     train_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+    earlier = trainer.earlier_elapsed  # the training parts before an interruption, None if unknown
+    if earlier is not None:
+        train_time = {k: train_time[k] + earlier[k] for k in train_time}
     t1 = time.perf_counter()
     episodes = evaluate_cell(cell, ckpt, work / "episodes.json", workers, progress)
     eval_time = {"wall_s": time.perf_counter() - t1, "cpu_s": sum(e["cpu_s"] for e in episodes)}
@@ -137,7 +142,7 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     scores = {t: 100.0 * float(np.mean([e["reward"] for e in episodes if e["task"] == t])) for t in cell.eval_tasks}
     record = {
         "name": cell.name, "cell": _settings(cell), "commit": git_commit(), "scores": scores, "collect": collect_time,
-        "train": {**train_time, "steps": trainer.step, "resumed": resumed, "train_seeds": trainer.run["train_seeds"],
+        "train": {**train_time, "steps": trainer.step, "resumed": resumed, "earlier_parts": earlier, "train_seeds": trainer.run["train_seeds"],
                   "final_loss": trainer.history[-1]["loss"] if trainer.history else None,
                   "selection": trainer.selection},
         "eval": {**eval_time, "split": cell.split, "seeds": split_seeds(cell.split, cell.episodes)},

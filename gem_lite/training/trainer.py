@@ -16,6 +16,7 @@ Checkpoint (``torch.save`` of plain tensors and dicts; loads with ``weights_only
 | selection | {"curve": [{step, score}], "best_step", "best_score"}: the simulator validation (``select_every``) |
 | best_model | the state dict of the best-scoring step so far (while training, for resume) |
 | run | the caller's record of the run (``training.run``: tasks, demos, relevancy, crop database) |
+| elapsed | {"wall_s", "cpu_s"} spent in ``train`` so far, summed over resumed parts (this process's CPU) |
 """
 from __future__ import annotations
 
@@ -115,6 +116,11 @@ class Trainer:
         self.scorer = scorer
         self.selection: dict = {"curve": [], "best_step": None, "best_score": None}
         self.best_model: dict | None = None
+        # Seconds in ``train`` over every part of the run; earlier_elapsed: those of the parts before
+        # a resume (None: the checkpoint predates the field, so they are unknown).
+        self.elapsed: dict | None = {"wall_s": 0.0, "cpu_s": 0.0}
+        self.earlier_elapsed: dict | None = {"wall_s": 0.0, "cpu_s": 0.0}
+        self._clock: tuple[float, float] | None = None
 
     # ----- loop ------------------------------------------------------------------------------
     def train(self, progress: bool = True) -> list[dict]:
@@ -128,6 +134,7 @@ class Trainer:
         torch.set_flush_denormal(True)
         bar = tqdm(total=cfg.steps, initial=self.step, desc="train", disable=not progress)
         running = None
+        self._clock = (time.perf_counter(), time.process_time())
         try:
             while self.step < cfg.steps:
                 sampler = self.rng.bit_generator.state  # restored if this step is interrupted
@@ -161,6 +168,8 @@ class Trainer:
             raise
         finally:
             bar.close()
+            self._tick()
+            self._clock = None
         if self.best_model is not None:  # the finished run keeps its best val checkpoint
             self.policy.load_state_dict(self.best_model)
         self.save()
@@ -219,12 +228,23 @@ class Trainer:
     def _to_device(self, batch: dict) -> dict:
         return {k: v.to(self.device) for k, v in batch.items()}
 
+    def _tick(self) -> None:
+        """Add the time since the last tick to ``elapsed`` (inside ``train`` only)."""
+        if self._clock is None:
+            return
+        now = (time.perf_counter(), time.process_time())
+        if self.elapsed is not None:
+            self.elapsed = {"wall_s": self.elapsed["wall_s"] + now[0] - self._clock[0],
+                            "cpu_s": self.elapsed["cpu_s"] + now[1] - self._clock[1]}
+        self._clock = now
+
     # ----- checkpoints -----------------------------------------------------------------------
     def state(self) -> dict:
+        self._tick()
         return {"model": self.policy.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "config": asdict(self.config), "policy": self.policy.describe(), "step": self.step,
                 "rng": self.rng.bit_generator.state, "history": self.history, "run": self.run,
-                "selection": self.selection, "best_model": self.best_model}
+                "selection": self.selection, "best_model": self.best_model, "elapsed": self.elapsed}
 
     def save(self) -> Path | None:
         """Write the checkpoint atomically (no-op without a checkpoint path)."""
@@ -261,6 +281,7 @@ class Trainer:
         self.step, self.history = int(state["step"]), list(state["history"])
         self.selection = state.get("selection") or self.selection
         self.best_model = state.get("best_model")
+        self.elapsed = self.earlier_elapsed = state.get("elapsed")
         self.rng.bit_generator.state = state["rng"]
         return True
 
