@@ -14,7 +14,8 @@ from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entri
 from gem_lite.experiments.claims import claims_markdown
 from gem_lite.experiments.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
-from gem_lite.experiments.report import _step_cpu_s, load_records, report_markdown, sample_efficiency, score_interval, write_report
+from gem_lite.experiments.report import (_step_cpu_s, load_records, report_markdown, sample_efficiency, score_interval,
+                                         write_report)
 from gem_lite.experiments.runner import finished_record, record_path, run_cell
 from gem_lite.models import Ablation
 from gem_lite.sim.tasks import TASKS

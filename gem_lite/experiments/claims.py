@@ -37,7 +37,7 @@ def _short(variant: str) -> str:
     return variant.replace("-seen-colors", " seen").replace(UNSEEN, " unseen")
 
 
-def table_i_lines(records: dict[str, dict], demos: int = 10) -> list[str]:
+def table_i_lines(records: dict[str, dict], demos: int) -> list[str]:
     ours = scores(records, 1, demos)
     gem = [e for e in table_entries(1) if e.row == "gem" and e.demos == demos]
     paper = {v: e.paper[v] for e in gem for v in e.cell.eval_tasks if e.paper[v] is not None}
@@ -109,7 +109,7 @@ def claims_markdown(records: dict[str, dict]) -> list[str]:
              "On the records made with the default CLIP, by the point scores (the tables below give the 95 % "
              f"intervals); a score collapses when it falls below {100 * COLLAPSE:.0f} % of the full model's "
              "(`gem_lite/experiments/claims.py`).", ""]
-            + table_i_lines(records) + table_iii_lines(records, 10) + table_v_lines(records, 10))
+            + table_i_lines(records, 10) + table_iii_lines(records, 10) + table_v_lines(records, 10))
 
 
 __all__ = ["claims_markdown", "scores"]

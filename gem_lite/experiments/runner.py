@@ -12,8 +12,9 @@ Files:
 
 A cell whose record exists with the same settings is skipped. Every write is atomic. A resumed
 cell's training time adds the training loop of the parts before (``train.earlier_parts``, from
-the checkpoint; None when the checkpoint predates it, and then only this part is counted). Two cells that
-share a checkpoint must not run at the same time (the second would resume a checkpoint being written).
+the checkpoint; None when the checkpoint predates it, and then only this part is counted). Two
+cells that share a checkpoint must not run at the same time (the second would resume a checkpoint
+being written).
 """
 from __future__ import annotations
 
@@ -142,7 +143,8 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     scores = {t: 100.0 * float(np.mean([e["reward"] for e in episodes if e["task"] == t])) for t in cell.eval_tasks}
     record = {
         "name": cell.name, "cell": _settings(cell), "commit": git_commit(), "scores": scores, "collect": collect_time,
-        "train": {**train_time, "steps": trainer.step, "resumed": resumed, "earlier_parts": earlier, "train_seeds": trainer.run["train_seeds"],
+        "train": {**train_time, "steps": trainer.step, "resumed": resumed, "earlier_parts": earlier,
+                  "train_seeds": trainer.run["train_seeds"],
                   "final_loss": trainer.history[-1]["loss"] if trainer.history else None,
                   "selection": trainer.selection},
         "eval": {**eval_time, "split": cell.split, "seeds": split_seeds(cell.split, cell.episodes)},
