@@ -4,7 +4,8 @@
     gem-lite collect --task T --split S --n N --data DIR
     gem-lite oracle --task T --split S --episodes N [--first-seed K] [--json FILE]
     gem-lite replay --data DIR --task T --split S --episode K --html FILE
-    gem-lite train --task T [--task T2 ...] --demos N --data DIR --out CKPT [--model M] [--ablation A] [--views V] [--steps S]
+    gem-lite train --task T [--task T2 ...] --demos N --data DIR --out CKPT [--model M] [--ablation A] [--views V]
+                   [--place-crop K] [--steps S]
     gem-lite evaluate --ckpt CKPT --task T --split S --episodes N [--first-seed K] [--json FILE] [--html FILE]
     gem-lite benchmark --table 1|3|5 [--workers N] [--engine local|submitit] [--only-priority K] [--dry-run]
     gem-lite benchmark --study spatial|objects|multi-table [--workers N] [--dry-run]
@@ -110,7 +111,8 @@ def cmd_train(args) -> None:
     from .training.run import TrainSpec, train
     from .training.trainer import TrainConfig
 
-    spec = TrainSpec(tuple(args.task), args.demos, args.model, args.ablation, args.backend, args.val_demos, args.views)
+    spec = TrainSpec(tuple(args.task), args.demos, args.model, args.ablation, args.backend, args.val_demos, args.views,
+                     args.place_crop)
     config = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                          select_every=args.select_every, select_episodes=args.select_episodes)
     t0 = time.perf_counter()
@@ -168,7 +170,7 @@ def cmd_benchmark(args) -> None:
         records = load_records(args.results)
         best = priorities()
         for cell in cells:
-            cost = "done" if record_of(records, cell, other_clip=False) else f"~{estimate_cpu_s(cell, list(records.values())) / 3600:.1f} CPU h"
+            cost = "done" if record_of(records, cell, earlier=False) else f"~{estimate_cpu_s(cell, list(records.values())) / 3600:.1f} CPU h"
             print(f"P{best.get(cell, '-')} {cell.name} ({cost}): {' '.join(cell.eval_tasks)}")
         print(f"{len(cells)} cells of {what}")
         return
@@ -263,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--html", required=True)
     p.set_defaults(func=cmd_replay)
 
-    from .models import ablation_names
+    from .models import PlaceConfig, ablation_names
     from .training.policies import POLICIES
     from .training.trainer import TrainConfig
 
@@ -286,6 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", default=DEFAULT_BACKEND, help=f"relevancy CLIP backend (default {DEFAULT_BACKEND})")
     p.add_argument("--views", type=int, default=3, choices=(1, 2, 3),
                    help="camera views of GEM's multi-view relevancy, front first (Table V)")
+    p.add_argument("--place-crop", type=int, default=PlaceConfig.crop_size,
+                   help=f"place kernel size in feature cells, odd (default {PlaceConfig.crop_size}; 2 px each)")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(func=cmd_train)
 

@@ -132,6 +132,24 @@ def test_bad_training_input_gets_a_clear_error(data, tmp_path, capsys):
     assert "no checkpoint" in capsys.readouterr().err
     with pytest.raises(ValueError, match="unknown ablation"):
         TrainSpec(ablation="no-brain")
+    assert main(args + ["--demos", "1", "--place-crop", "20"]) == 2
+    assert "place_crop must be an odd number of feature cells >= 3" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", POLICIES)
+def test_the_place_crop_sets_every_models_place_kernel(kind, episodes, extractor):
+    """One setting, every model's kernel: the place map of a 15-cell crop differs from the default's
+    on the same weights' pick (mutation control: the same crop gives the same map)."""
+    maps = []
+    for crop in (15, 15, TrainSpec.place_crop):
+        torch.manual_seed(0)
+        policy = make_policy(kind, extractor.backend.embed_dim, extractor.backend.name, place_crop=crop)
+        assert policy.describe()["place"]["crop_size"] == crop
+        inputs = Agent(policy, extractor, (TASK,)).decide(episodes[0].observation(0),
+                                                          episodes[0].meta["instructions"][0], TASK).inputs
+        maps.append(policy.place_logits(inputs, torch.tensor([[160, 80]])))
+    assert torch.equal(maps[0], maps[1]) and maps[0].shape == maps[2].shape
+    assert not torch.allclose(maps[0], maps[2])
 
 
 def test_short_training_beats_an_untrained_model_on_held_out_seeds(data, tmp_path):

@@ -253,11 +253,14 @@ def test_place_module_pick_side_exact_quarter_turn(seed):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_place_module_check_rejects_crop_after_network(monkeypatch, seed):
+@pytest.mark.parametrize("crop", [11, PlaceConfig.crop_size])
+def test_place_module_check_rejects_crop_after_network(monkeypatch, seed, crop):
     monkeypatch.setattr(PlaceModule, "kernel", old_kernel)
     torch.manual_seed(seed)
-    logits_error, kernel_error = pick_side_module_error(PlaceModule(PlaceConfig()), seed)
-    assert logits_error > 5e-4 and kernel_error > 1e-3  # >= 5x the thresholds of the same measures
+    logits_error, kernel_error = pick_side_module_error(PlaceModule(PlaceConfig(crop_size=crop)), seed)
+    # Both measures fail the thresholds the real design meets (1e-4), the kernel's by >= 20x. The
+    # logits' margin shrinks with the crop (measured: 1.5e-3 at 11 cells, 1.7e-4 at 21, seed 1).
+    assert logits_error > 1e-4 and kernel_error > 2e-3
 
 
 # ---- Eq. 4 on a re-rendered scene: only the picked object turns ----------------------------------

@@ -23,6 +23,8 @@ from gem_lite.training.agent import load_agent
 from gem_lite.training.data import relevancy_config
 from gem_lite.training.run import TrainSpec
 
+CROP = TrainSpec.place_crop
+
 REPO = Path(__file__).resolve().parents[1]
 SEEN, UNSEEN = "put-block-in-bowl-seen-colors", "put-block-in-bowl-unseen-colors"
 TINY = dict(demos=2, steps=10, episodes=2, val_demos=1)
@@ -242,17 +244,20 @@ def test_cells_through_the_local_pool_and_submitit_local_mode(tiny, tmp_path):
 
 
 # ----- the results page -------------------------------------------------------------------------------
-def synthetic_records(results: Path, rewards: list[float], backend: str | None = None) -> Cell:
+def synthetic_records(results: Path, rewards: list[float], backend: str | None = None,
+                      before_crop: bool = False) -> Cell:
     """A record of Table I's GEM put-block-in-bowl cell (the fields the page reads), written by hand;
-    backend: made with another CLIP than the default."""
+    backend: made with another CLIP than the default; before_crop: from before the place crop was a
+    cell setting (its cell has no place_crop)."""
     cell = table_cells(1, 1)[0]
     cell = replace(cell, backend=backend) if backend else cell
+    settings = {k: v for k, v in json.loads(json.dumps(cell.to_dict())).items() if k != "place_crop" or not before_crop}
     episodes = [{"task": t, "seed": 10001 + 2 * i, "reward": r, "steps": 2, "cpu_s": 3.0, "wall_s": 3.0}
                 for t in cell.eval_tasks for i, r in enumerate(rewards)]
-    record = {"name": cell.name, "cell": json.loads(json.dumps(cell.to_dict())), "commit": "abc123",
+    record = {"name": cell.name, "cell": settings, "commit": "abc123",
               "collect": {"cpu_s": 60.0}, "train": {"cpu_s": 600.0}, "eval": {"cpu_s": 3.0 * len(episodes)},
               "episodes": episodes, "scores": {t: 100.0 * sum(rewards) / len(rewards) for t in cell.eval_tasks}}
-    path = record_path(results, cell)
+    path = record_path(results, cell).with_stem(cell.name + "_old") if before_crop else record_path(results, cell)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record))
     return cell
@@ -267,7 +272,7 @@ def test_the_page_puts_ours_next_to_the_paper_and_is_reproducible(tmp_path):
     text = page.read_text()
     row = next(line for line in text.splitlines() if line.startswith(f"| {SEEN} | GEM |"))
     cells = [c.strip() for c in row.split("|")[1:-1]]
-    assert cells[2] == "75.0" and cells[4] == "4" and cells[5] == DEFAULT_BACKEND
+    assert cells[2] == "75.0" and cells[4] == "4" and cells[5] == f"{DEFAULT_BACKEND}, crop {CROP}"
     assert cells[6] == "94.0" and cells[8] == "-19.0"
     low, high = (float(x) for x in cells[3].split(" - "))
     assert 0 <= low < 75 < high <= 100
@@ -282,17 +287,29 @@ def test_a_cell_measured_with_an_earlier_clip_stays_on_the_page_named_and_left_t
     records = load_records(tmp_path)
     cell = replace(old, backend=DEFAULT_BACKEND)
     assert record_of(records, cell)["cell"]["backend"] == "tiny-sim"
-    assert record_of(records, cell, other_clip=False) is None  # mutation control: exact settings only
+    assert record_of(records, cell, earlier=False) is None  # mutation control: exact settings only
     assert record_of(records, replace(cell, demos=20)) is None  # other settings than the CLIP: no record
     text = write_report(tmp_path).read_text()
-    assert f"| {SEEN} | GEM | 25.0 |" in text and "| 4 | tiny-sim | 94.0 |" in text
+    assert f"| {SEEN} | GEM | 25.0 |" in text and f"| 4 | tiny-sim, crop {CROP} | 94.0 |" in text
     assert "| 1 | 84 | 0 | 84 |" in text  # Table I: the old cell is still left to run with the default CLIP
     assert sample_efficiency(load_records(tmp_path))["gem-10"]["clip"] == "tiny-sim"  # notebook 06 names it
     synthetic_records(tmp_path, [1.0, 1.0, 1.0, 0.0])  # now with the default CLIP: that one is shown
     text = write_report(tmp_path).read_text()
-    assert f"| {SEEN} | GEM | 75.0 |" in text and f"| 4 | {DEFAULT_BACKEND} | 94.0 |" in text
+    assert f"| {SEEN} | GEM | 75.0 |" in text and f"| 4 | {DEFAULT_BACKEND}, crop {CROP} | 94.0 |" in text
     assert "| 1 | 84 | 1 | 83 |" in text
     assert sample_efficiency(load_records(tmp_path))["gem-10"]["clip"] == DEFAULT_BACKEND
+
+
+def test_a_record_from_before_the_place_crop_setting_is_named_crop_11_and_left_to_run(tmp_path):
+    cell = synthetic_records(tmp_path, [1.0, 0.0, 0.0, 0.0], before_crop=True)
+    records = load_records(tmp_path)
+    assert "place_crop" not in record_of(records, cell)["cell"]
+    assert record_of(records, cell, earlier=False) is None  # mutation control: exact settings only
+    assert record_of(records, replace(cell, demos=20)) is None
+    assert cell.name != replace(cell, place_crop=CROP + 2).name  # the crop is in the digest
+    text = write_report(tmp_path).read_text()
+    assert f"| {SEEN} | GEM | 25.0 |" in text and f"| 4 | {DEFAULT_BACKEND}, crop 11 | 94.0 |" in text
+    assert "| 1 | 84 | 0 | 84 |" in text  # left to run with the current crop
 
 
 def test_the_budget_prices_a_step_by_its_task():

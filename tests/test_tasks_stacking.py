@@ -115,6 +115,31 @@ def test_rings_have_holes_and_rest_around_the_rod(env):
     np.testing.assert_allclose(z, [0.035, 0.025, 0.015], atol=0.002)
 
 
+def test_the_oracle_carries_a_round_ring_unturned_and_turns_a_block(env):
+    """A ring is round and its goal ignores yaw: place yaw = pick yaw and the grasp offset keeps its
+    world direction, and the ring still lands on its rod. Control: a pyramid block (symmetry pi/2)
+    is turned onto its slot's yaw, so the rule does not simply never turn."""
+    env.reset("towers-of-hanoi-seq-seen-colors", 10001, "test")
+    goal = env.task.goals[0]
+    ring_xy = env.task.object_pose(env, goal.objects[0])[0][:2]
+    action = oracle_action(env)
+    assert action.place.yaw == action.pick.yaw
+    offset = np.subtract(action.pick.position[:2], ring_xy)
+    rod = np.asarray(goal.targets[0].position[:2])
+    np.testing.assert_allclose(np.subtract(action.place.position[:2], rod), offset, atol=1e-9)
+    assert np.linalg.norm(offset) > 0.01  # an off-centre grasp: a turn would have moved the place
+    _, reward, _, _ = env.step(action)
+    assert reward == pytest.approx(1 / 7)
+
+    env.reset("stack-block-pyramid-seq-seen-colors", 10001, "test")
+    goal = env.task.goals[0]
+    _, block_yaw = env.task.object_pose(env, goal.objects[0])
+    action = oracle_action(env)
+    turn = wrap_angle(action.place.yaw - action.pick.yaw)
+    assert abs(turn) > np.radians(1)
+    assert turn == pytest.approx(wrap_angle(goal.targets[0].yaw - block_yaw), abs=1e-9)
+
+
 def test_kd_split_tiles_the_container_with_margins():
     rng = np.random.default_rng(0)
     for _ in range(50):

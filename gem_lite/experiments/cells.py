@@ -45,8 +45,9 @@ class Cell(ConfigBase):
     ``episodes`` seeds of ``split`` each (test for the tables; val to choose a setting,
     ``benchmarks/choose_recipe.py``). model: ``training.policies.POLICIES``; ablation, views: see
     ``training.run.TrainSpec``; steps, seed, lr: ``TrainConfig``; val_demos: validation demos per task.
-    backend: the CLIP behind the relevancy maps (``clip.backends``); it is in the name's digest, so a
-    new default CLIP never reuses a record measured with the old one.
+    backend: the CLIP behind the relevancy maps (``clip.backends``); place_crop: every model's place
+    kernel size in feature cells (``TrainSpec``). Both are in the name's digest, so a new default
+    never reuses a record measured with the old one (``record_of`` still shows it, named).
 
     Every cell trains with checkpoint selection on val episodes in the simulator (``TrainConfig``'s
     select_every / select_episodes: 10 val episodes every 200 steps, about 90 CPU-s per 800-step run)."""
@@ -66,6 +67,7 @@ class Cell(ConfigBase):
     select_episodes: int = 10
     split: str = "test"
     backend: str = TrainSpec.backend
+    place_crop: int = TrainSpec.place_crop
 
     def __post_init__(self):
         self.spec()  # unknown task, model, ablation or views raise here, naming the fix
@@ -101,7 +103,7 @@ class Cell(ConfigBase):
 
     def spec(self) -> TrainSpec:
         return TrainSpec(self.train_tasks, self.demos, self.model, self.ablation, n_val=self.val_demos,
-                         views=self.views, backend=self.backend)
+                         views=self.views, backend=self.backend, place_crop=self.place_crop)
 
     def train_config(self) -> TrainConfig:
         return TrainConfig(steps=self.steps, seed=self.seed, lr=self.lr, select_every=self.select_every,
@@ -112,19 +114,36 @@ EVAL_SPLITS = ("test", "val")
 EVAL_FIELDS = ("eval_tasks", "episodes", "split")
 
 
-def record_of(records: dict[str, dict], cell: Cell, other_clip: bool = True) -> dict | None:
+PROTOCOL = {"backend": "tiny-sim", "place_crop": 11}
+"""The settings that change with the kit's defaults, each with the value a record from before it
+was a cell setting had: the CLIP behind the relevancy maps, and the place crop (11 cells until the
+crop grew and the oracle began to carry round objects unturned, ``sim.oracle``)."""
+
+
+def protocol_of(cell: dict) -> dict:
+    """The ``PROTOCOL`` settings of a record's cell (``record["cell"]``), older records included."""
+    return {k: cell.get(k, v) for k, v in PROTOCOL.items()}
+
+
+def measured_with(record: dict) -> str:
+    """How the page names a record's protocol, e.g. 'tiny-sim-v3, crop 21'."""
+    p = protocol_of(record["cell"])
+    return f"{p['backend']}, crop {p['place_crop']}"
+
+
+def record_of(records: dict[str, dict], cell: Cell, earlier: bool = True) -> dict | None:
     """The cell's record (``records``: cell name -> record): the one made with exactly these
-    settings; when there is none and ``other_clip``, one made with the same settings but another
-    CLIP backend (a record from before the default CLIP changed; its ``record["cell"]["backend"]``
-    says which), so the results page keeps showing what was measured. None: not run."""
+    settings; when there is none and ``earlier``, one made with the same settings but another
+    ``PROTOCOL`` (a record from before a default changed; ``measured_with`` names it), so the
+    results page keeps showing what was measured. None: not run."""
     mine = json.loads(json.dumps(cell.to_dict()))
     record = records.get(cell.name)
     if record is not None and record["cell"] == mine:
         return record
-    if other_clip:
-        same = {k: v for k, v in mine.items() if k != "backend"}
+    if earlier:
+        same = {k: v for k, v in mine.items() if k not in PROTOCOL}
         for r in records.values():  # sorted by name: the same record every time
-            if {k: v for k, v in r["cell"].items() if k != "backend"} == same:
+            if {k: v for k, v in r["cell"].items() if k not in PROTOCOL} == same:
                 return r
     return None
 

@@ -11,7 +11,7 @@ The claims:
   94.0 -> 7.7 seen); the no-relevancy claim also asks that the seen score does not (94.0 -> 91.7).
 - Table V: with fewer camera views the unseen score drops more than the seen one.
 
-Only records made with the default CLIP count (``cells.record_of(..., other_clip=False)``), as in
+Only records made with the default CLIP and place crop count (``cells.record_of(..., earlier=False)``), as in
 the budget plan, and the verdicts use the point scores: the tables beside them give the intervals.
 """
 from __future__ import annotations
@@ -27,7 +27,7 @@ def scores(records: dict[str, dict], table: int, demos: int) -> dict[tuple[str, 
     ``demos`` whose cell was measured with the default CLIP."""
     out = {}
     for e in table_entries(table):
-        record = record_of(records, e.cell, other_clip=False) if e.demos == demos else None
+        record = record_of(records, e.cell, earlier=False) if e.demos == demos else None
         if record is not None:
             out.update({(e.row, v): s for v, s in record["scores"].items()})
     return out
@@ -106,7 +106,8 @@ def table_v_lines(records: dict[str, dict], demos: int) -> list[str]:
 def claims_markdown(records: dict[str, dict]) -> list[str]:
     """The page's claims section (markdown lines)."""
     return (["", "## The paper's claims, checked", "",
-             "On the records made with the default CLIP, by the point scores (the tables below give the 95 % "
+             "On the records made with the default CLIP and place crop (an earlier record is in the tables, named, "
+             "but not here), by the point scores (the tables below give the 95 % "
              f"intervals); a score collapses when it falls below {100 * COLLAPSE:.0f} % of the full model's "
              "(`gem_lite/experiments/claims.py`).", ""]
             + table_i_lines(records, 10) + table_iii_lines(records, 10) + table_v_lines(records, 10))

@@ -18,9 +18,10 @@ import numpy as np
 
 from ..clip.backends import DEFAULT_BACKEND
 from ..io import atomic_write_bytes
+from ..training.run import TrainSpec
 from .paper import TABLE_V
-from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, record_of, sample_efficiency_cells, table_cells,
-                    table_entries)
+from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, measured_with, record_of, sample_efficiency_cells,
+                    table_cells, table_entries)
 from .claims import claims_markdown
 from .multi_table import load_multi_table
 from .runner import cell_cpu_s
@@ -82,7 +83,7 @@ def rows(table: int, records: dict[str, dict]) -> list[dict]:
             rewards = [ep["reward"] for ep in record["episodes"] if ep["task"] == variant] if record else []
             ours = score_interval(rewards) if rewards else None
             out.append({"entry": e, "variant": variant, "ours": ours, "episodes": len(rewards),
-                        "paper": e.paper.get(variant), "clip": record["cell"]["backend"] if record else "-"})
+                        "paper": e.paper.get(variant), "protocol": measured_with(record) if record else "-"})
     return out
 
 
@@ -103,7 +104,7 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
     lines = []
     for demos in sorted({e.demos for e in table_entries(table)}):
         lines += ["", f"### {demos} demos", "",
-                  "| variant | model | ours | 95 % interval | episodes | CLIP | paper | paper demos | diff |",
+                  "| variant | model | ours | 95 % interval | episodes | CLIP, place crop | paper | paper demos | diff |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for r in rows(table, records):
             e = r["entry"]
@@ -113,7 +114,7 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
             interval = f"{ours[1]:.1f} - {ours[2]:.1f}" if ours else "-"
             diff = f"{ours[0] - paper:+.1f}" if ours and paper is not None else "-"
             lines.append(f"| {r['variant']} | {_row_label(e)} | {_fmt(ours[0]) if ours else 'not run'} | {interval} | "
-                         f"{r['episodes']} | {r['clip']} | {_fmt(paper)} | {e.paper_demos} | {diff} |")
+                         f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {e.paper_demos} | {diff} |")
     return lines
 
 
@@ -206,13 +207,14 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
              "observation; evaluation as episodes x steps x CPU per step of the model on that task, measured where "
              "possible). Hours on "
              "2 cores = CPU hours / 2 (`--workers 2`). Cells shared by tables count in each. A cell counts as run "
-             f"only with the default CLIP ({DEFAULT_BACKEND}); one measured with an earlier CLIP is still shown in "
-             "the tables, with that CLIP named, but is left to run.", "",
+             f"only with the default CLIP ({DEFAULT_BACKEND}) and place crop ({TrainSpec.place_crop} cells); one "
+             "measured with an earlier CLIP or crop is still shown in the tables, with both named, but is left to "
+             "run.", "",
              "| table | cells | run | left | CPU h run | CPU h left (est.) | hours left on 2 cores |",
              "|---|---|---|---|---|---|---|"]
     for table in TABLES:
         cells = table_cells(table)
-        run = [record_of(records, c, other_clip=False) for c in cells]
+        run = [record_of(records, c, earlier=False) for c in cells]
         ran = sum(cell_cpu_s(r) for r in run if r) / 3600
         left = sum(estimate_cpu_s(c, done) for c, r in zip(cells, run) if r is None) / 3600
         n_run = sum(r is not None for r in run)
@@ -226,7 +228,7 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
         cells = [c for t in TABLES for c in table_cells(t, k) if c not in seen]
         cells = list(dict.fromkeys(cells))
         seen.update(cells)
-        left = [c for c in cells if record_of(records, c, other_clip=False) is None]
+        left = [c for c in cells if record_of(records, c, earlier=False) is None]
         tables, covered = [], set()
         for t in TABLES:  # the fewest commands: a shared cell is run by the first table that has it
             mine = {c for c in left if c in table_cells(t, k)}
@@ -341,7 +343,7 @@ def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
     lines += ["", "| study | cells | run | left | CPU h left (est.) |", "|---|---|---|---|---|"]
     for study in ("spatial", "objects", "multi-table"):
         cells = study_cells(study)
-        left = [c for c in cells if record_of(records, c, other_clip=False) is None]
+        left = [c for c in cells if record_of(records, c, earlier=False) is None]
         lines.append(f"| {study} | {len(cells)} | {len(cells) - len(left)} | {len(left)} | "
                      f"{sum(estimate_cpu_s(c, done) for c in left) / 3600:.1f} |")
     return lines

@@ -24,15 +24,15 @@ from ..config import ConfigBase
 from ..errors import InputError
 from . import rotation
 from .core import check_inputs, to_action_grid
-from .place import crop_windows, window_size
+from .place import PlaceConfig, crop_windows, window_size
 from .rotation import check_kernel_size, check_n_rotations, soft_disk_mask
 from .unet import UNet, conv_block
 
 
 @dataclass(frozen=True)
 class BaselineConfig(ConfigBase):
-    """Both baselines' sizes. Measured with ``benchmarks/bench_models.py`` (1 thread, batch 8, median
-    of 5, load average 3.5 on 2 cores): training step 0.38 CPU-s GEM, 0.30 Transporter-Lan, 0.57
+    """Both baselines' sizes. Measured at place crop 11 with ``benchmarks/bench_models.py`` (1 thread,
+    batch 8, median of 5, load average 3.5 on 2 cores): training step 0.38 CPU-s GEM, 0.30 Transporter-Lan, 0.57
     CLIPort-style (the previous baselines, query crop after the network and one language fusion:
     0.29 and 0.43); parameters (pick, place) 120k + 72k, 36k + 72k, 80k + 160k."""
 
@@ -45,9 +45,9 @@ class BaselineConfig(ConfigBase):
     Transporter-Lan accepts a multiple of 4 (n input rotations, n UNet passes)."""
     n_rotations: int = 16
     """n, place bins (Transporter uses 36; 16 here to match the GEM CPU default)."""
-    crop_size: int = 11
-    """Place kernel size k in feature cells (odd), as PlaceConfig.crop_size: 22 px. Transporter's
-    64 px crop (33 cells here) made the correlation 3x slower (measured, see ``TransporterLanPlace``)."""
+    crop_size: int = PlaceConfig.crop_size
+    """Place kernel size k in feature cells (odd), GEM's (``PlaceConfig.crop_size``), so that the
+    comparison measures the method. Transporter's 64 px crop is 33 cells here."""
     feature_channels: int = 4
     """C of the place key/query features (the pick map has one channel)."""
     unet_widths: tuple[int, ...] = (8, 16, 32)

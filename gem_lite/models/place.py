@@ -52,16 +52,18 @@ class PlaceConfig(ConfigBase):
     """D of the CLIP sentence embedding (128 bundled tiny model, 512 ViT-B-32, 1024 RN50)."""
     n_rotations: int = 16
     """n, bins of delta theta (paper: 72). 16 (22.5 deg) for CPU, as the pick module."""
-    crop_size: int = 11
-    """k of the place kernel in feature cells (odd). 11 cells at stride 2 = 22 px = 6.9 cm, covers
-    a 4 cm block with a margin; Transporter uses 64 px at full resolution. Cost grows with k^2."""
+    crop_size: int = 21
+    """k of the place kernel in feature cells (odd). 21 cells at stride 2 = 42 px = 13 cm: a Hanoi
+    ring (radius 4 cm) grasped on its rim still shows its hole; Transporter uses 64 px (20 cm).
+    Chosen on val seeds against 11 (``benchmarks/choose_place_crop.py``); see the README
+    ("What differs from the CLIPort benchmark") for the figures and the cost."""
     feature_channels: int = 4
     """C of the key and query features. The place correlation is the costliest op, linear in C."""
     unet_widths: tuple[int, ...] = (8, 16, 32)
-    """Channels per level of both UNets, finest first. The query UNet runs on 4 turns of a 41 x 41
-    window per sample: a GEM training step at batch 8 (``benchmarks/bench_models.py``, 1 thread)
-    took 0.38 CPU-s, against 0.43 with the old whole-scene query UNet (same run, load average 3.5
-    on 2 cores)."""
+    """Channels per level of both UNets, finest first. The query UNet runs on 4 turns of a 69 x 69
+    window per sample (41 x 41 at k = 11, where a GEM training step at batch 8 took 0.38 CPU-s
+    against 0.43 with the old whole-scene query UNet: ``benchmarks/bench_models.py``, 1 thread,
+    load average 3.5 on 2 cores)."""
     text_channels: int = 16
     """Width of the projected text at each UNet bottleneck."""
     map_stride: int = 2

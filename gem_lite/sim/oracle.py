@@ -12,6 +12,11 @@ modulo its shape symmetry (``Goal.pick_symmetries``, ``grasp_yaw``), so that the
 says how the object lies (Eq. 4) instead of nothing. The object still turns by target yaw - object
 yaw, so it lands exactly where the yaw-0 oracle put it.
 
+Place yaw (not the benchmark's either): a round object (pick symmetry 0) whose goal ignores yaw
+(symmetry 0), such as a Hanoi ring, is carried unturned. The benchmark turns it onto the target's
+world yaw, an angle that neither the reward nor the ring's look can reveal; as a label it scatters
+the place pixel around a circle about the rod (the grasp offset turned by an arbitrary angle).
+
 A task whose actions these rules do not fit defines its own ``oracle_action(env, rng)``, which is
 used instead (separating-piles: pushes, not picks).
 
@@ -77,8 +82,11 @@ def oracle_action(env, rng: np.random.Generator | None = None) -> Action:
         k = int(rng.integers(len(rows)))
         pick_xyz = top.grid.pix_to_xyz(rows[k], cols[k], top.heightmap)
         pick_yaw = grasp_yaw(poses[i][1], goal.pick_symmetry(i))
+        # A round object whose goal ignores yaw is carried unturned: any turn would be a label
+        # that neither the reward nor the object's look can tell.
+        turn = goal.rotations and not (goal.symmetries[i] == 0 and goal.pick_symmetry(i) == 0)
         return Action(Pose(tuple(pick_xyz), pick_yaw),
-                      _place_pose(pick_xyz, pick_yaw, poses[i], goal.targets[nearest[i]], goal.rotations))
+                      _place_pose(pick_xyz, pick_yaw, poses[i], goal.targets[nearest[i]], turn))
     raise OracleFailure(f"no object of the goal is visible or unplaced (task {task.full_name}, seed {env.seed})")
 
 
@@ -101,12 +109,12 @@ def grasp_yaw(object_yaw: float, symmetry: float) -> float:
     return float(object_yaw - symmetry * np.floor(object_yaw / symmetry + 0.5))
 
 
-def _place_pose(pick_xyz: np.ndarray, pick_yaw: float, obj_pose, target, rotations: bool) -> Pose:
+def _place_pose(pick_xyz: np.ndarray, pick_yaw: float, obj_pose, target, turn: bool) -> Pose:
     """Tool pose that carries the object from ``obj_pose`` (pos, yaw), held at tool yaw ``pick_yaw``,
-    onto ``target``: the object turns by place yaw - pick yaw = target yaw - object yaw."""
+    onto ``target``. With ``turn`` the object turns by target yaw - object yaw (place yaw - pick
+    yaw); without, it keeps its yaw and the grasp offset keeps its world direction."""
     obj_pos, obj_yaw = obj_pose
-    offset = _rot(-obj_yaw) @ (pick_xyz[:2] - obj_pos[:2])  # pick point in the object frame
-    place_xy = np.asarray(target.position[:2]) + _rot(target.yaw) @ offset
+    delta = float(wrap_angle(target.yaw - obj_yaw)) if turn else 0.0
+    place_xy = np.asarray(target.position[:2]) + _rot(delta) @ (pick_xyz[:2] - obj_pos[:2])
     place_z = target.position[2] + (pick_xyz[2] - obj_pos[2])
-    yaw = float(wrap_angle(pick_yaw + target.yaw - obj_yaw)) if rotations else pick_yaw
-    return Pose((float(place_xy[0]), float(place_xy[1]), float(place_z)), yaw)
+    return Pose((float(place_xy[0]), float(place_xy[1]), float(place_z)), float(wrap_angle(pick_yaw + delta)))

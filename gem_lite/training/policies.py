@@ -146,14 +146,16 @@ POLICIES = ("gem", "transporter-lan", "cliport")
 
 
 def make_policy(kind: str, text_dim: int, backend: str, ablation: Ablation = Ablation(),
-                n_rotations: int = 16) -> Policy:
-    """A fresh policy of ``kind`` at the kit's CPU defaults. ``ablation`` (Table III) applies to GEM only."""
+                n_rotations: int = 16, place_crop: int = PlaceConfig.crop_size) -> Policy:
+    """A fresh policy of ``kind`` at the kit's CPU defaults. ``ablation`` (Table III) applies to GEM
+    only; ``place_crop``: the place kernel size k in feature cells, every model's."""
     if kind == "gem":
         return GemPolicy(PickConfig(text_dim=text_dim, n_rotations=n_rotations, ablation=ablation),
-                         PlaceConfig(text_dim=text_dim, n_rotations=n_rotations, ablation=ablation), backend)
+                         PlaceConfig(text_dim=text_dim, n_rotations=n_rotations, ablation=ablation,
+                                     crop_size=place_crop), backend)
     if ablation != Ablation():
         raise InputError(f"ablations are switches of GEM; the {kind!r} baseline takes none")
-    config = BaselineConfig(text_dim=text_dim, clip_dim=text_dim, n_rotations=n_rotations)
+    config = BaselineConfig(text_dim=text_dim, clip_dim=text_dim, n_rotations=n_rotations, crop_size=place_crop)
     if kind == "transporter-lan":
         return TransporterLanPolicy(config, backend)
     if kind == "cliport":

@@ -15,7 +15,7 @@ from pathlib import Path
 import torch
 
 from ..errors import InputError, MissingError
-from ..models import ablation_from_name
+from ..models import PlaceConfig, ablation_from_name
 from ..clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
 from ..relevancy.extractor import VIEW_ORDER, RelevancyExtractor, first_views
 from ..relevancy.visual import database_from_episodes
@@ -36,7 +36,8 @@ class TrainSpec:
     gem | transporter-lan | cliport. ablation: ``models.ablation_names()`` (GEM only).
     n_val: validation demonstrations per task (collected on val seeds when missing).
     views: camera views of GEM's multi-view relevancy, the first ``views`` of
-    ``relevancy.extractor.VIEW_ORDER`` (front first; paper Table V); 3 = all."""
+    ``relevancy.extractor.VIEW_ORDER`` (front first; paper Table V); 3 = all.
+    place_crop: the place kernel size k in feature cells, odd (every model's; ``PlaceConfig.crop_size``)."""
 
     tasks: tuple[str, ...] = ("put-block-in-bowl-seen-colors",)
     n_demos: int = 10
@@ -45,6 +46,7 @@ class TrainSpec:
     backend: str = DEFAULT_BACKEND
     n_val: int = 4
     views: int = len(VIEW_ORDER)
+    place_crop: int = PlaceConfig.crop_size
 
     def __post_init__(self):
         if not self.tasks:
@@ -59,6 +61,9 @@ class TrainSpec:
             raise InputError(f"n_val must be at least 0, got {self.n_val} (--val-demos)")
         multi_view = ablation_from_name(self.ablation).relevancy_views == "multi"
         first_views(self.views)  # 1 to 3, else a clear error
+        if not isinstance(self.place_crop, int) or self.place_crop < 3 or self.place_crop % 2 == 0:
+            raise InputError(f"place_crop must be an odd number of feature cells >= 3 (the rotation pivot is "
+                             f"the centre cell), got {self.place_crop!r} (--place-crop, e.g. 21)")
         if self.views != len(VIEW_ORDER) and not (self.model == "gem" and multi_view):
             raise InputError(f"views={self.views} sets the camera views of GEM's multi-view relevancy; model "
                              f"{self.model!r} with ablation {self.ablation!r} reads no per-view relevancy "
@@ -107,7 +112,7 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
     extractor = RelevancyExtractor(backend, rel_config, database)
 
     torch.manual_seed(config.seed)  # the initial weights
-    policy = make_policy(spec.model, backend.embed_dim, backend.name, ablation)
+    policy = make_policy(spec.model, backend.embed_dim, backend.name, ablation, place_crop=spec.place_crop)
     needs = {"relevancy": policy.needs_relevancy, "dense": policy.needs_dense, "progress": progress}
     examples = examples_from_episodes(train_eps, extractor, **needs)
     val_examples = examples_from_episodes(val_eps, extractor, **needs)
