@@ -14,6 +14,11 @@ kernel (22 px, 6.9 cm wide, its soft disk fading to the rim); GEM trained with i
 point, not the hole, over the rod. The tasks default to those whose objects outgrow 7 cm (rings,
 boxes, kit shapes) and put-block-in-bowl as the control. Records: RESULTS/cells/*.json (default
 results/place_crop).
+
+The rows behind the README's table ("What differs from the CLIPort benchmark", place crop) are in
+``choose_place_crop.jsonl`` beside this file: measured with the same training and evaluation calls
+from a session driver, including Hanoi with the benchmark's oracle (demos collected before the
+round-object rule), which this script cannot reproduce.
 """
 from __future__ import annotations
 
