@@ -116,8 +116,9 @@ EVAL_FIELDS = ("eval_tasks", "episodes", "split")
 
 PROTOCOL = {"backend": "tiny-sim", "place_crop": 11}
 """The settings that change with the kit's defaults, each with the value a record from before it
-was a cell setting had: the CLIP behind the relevancy maps, and the place crop (11 cells until the
-crop grew and the oracle began to carry round objects unturned, ``sim.oracle``)."""
+was a cell setting had: the CLIP behind the relevancy maps (every committed record names it), and
+the place crop (11 cells until the crop grew and the oracle began to carry round objects
+unturned, ``sim.oracle``)."""
 
 
 def protocol_of(cell: dict) -> dict:

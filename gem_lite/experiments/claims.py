@@ -11,8 +11,8 @@ The claims:
   94.0 -> 7.7 seen); the no-relevancy claim also asks that the seen score does not (94.0 -> 91.7).
 - Table V: with fewer camera views the unseen score drops more than the seen one.
 
-Only records made with the default CLIP and place crop count (``cells.record_of(..., earlier=False)``), as in
-the budget plan, and the verdicts use the point scores: the tables beside them give the intervals.
+Only records made with the default CLIP and place crop count (``cells.record_of(..., earlier=False)``),
+as in the budget plan, and the verdicts use the point scores: the tables beside them give the intervals.
 """
 from __future__ import annotations
 

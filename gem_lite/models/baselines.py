@@ -31,10 +31,10 @@ from .unet import UNet, conv_block
 
 @dataclass(frozen=True)
 class BaselineConfig(ConfigBase):
-    """Both baselines' sizes. Measured at place crop 11 with ``benchmarks/bench_models.py`` (1 thread,
-    batch 8, median of 5, load average 3.5 on 2 cores): training step 0.38 CPU-s GEM, 0.30 Transporter-Lan, 0.57
-    CLIPort-style (the previous baselines, query crop after the network and one language fusion:
-    0.29 and 0.43); parameters (pick, place) 120k + 72k, 36k + 72k, 80k + 160k."""
+    """Both baselines' sizes. Measured at place crop 11 with ``benchmarks/bench_models.py`` (1
+    thread, batch 8, median of 5, load average 3.5 on 2 cores): training step 0.38 CPU-s GEM, 0.30
+    Transporter-Lan, 0.57 CLIPort-style (the previous baselines, query crop after the network and
+    one language fusion: 0.29 and 0.43); parameters (pick, place) 120k + 72k, 36k + 72k, 80k + 160k."""
 
     text_dim: int = 128
     """D of the CLIP sentence embedding (as PickConfig)."""
