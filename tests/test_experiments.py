@@ -251,7 +251,9 @@ def synthetic_records(results: Path, rewards: list[float], backend: str | None =
     cell setting (its cell has no place_crop)."""
     cell = table_cells(1, 1)[0]
     cell = replace(cell, backend=backend) if backend else cell
-    settings = {k: v for k, v in json.loads(json.dumps(cell.to_dict())).items() if k != "place_crop" or not before_crop}
+    settings = json.loads(json.dumps(cell.to_dict()))
+    if before_crop:
+        del settings["place_crop"]
     episodes = [{"task": t, "seed": 10001 + 2 * i, "reward": r, "steps": 2, "cpu_s": 3.0, "wall_s": 3.0}
                 for t in cell.eval_tasks for i, r in enumerate(rewards)]
     record = {"name": cell.name, "cell": settings, "commit": "abc123",
