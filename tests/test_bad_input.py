@@ -446,17 +446,21 @@ def test_10_a_closed_environment_gives_the_kits_error(call):
 
 
 @pytest.mark.parametrize("damage, message", [
-    ("format", "has dataset format 2 (written by gem_lite"),
+    ("format", "has dataset format 1 (written by gem_lite"),
     ("attempts", "attempts.json cannot be read (JSONDecodeError"),
 ])
 def test_10_format_and_attempts_errors_name_the_file_and_cause(data, damage, message):
     folder = episode_dir(data, TASK, "train")
     sidecar = list_episodes(folder)[0]
     if damage == "format":
-        sidecar.write_text(json.dumps({**json.loads(sidecar.read_text()), "format": 2}))
+        load_episode(sidecar)  # control: the episode as collected loads
+        sidecar.write_text(json.dumps({**json.loads(sidecar.read_text()), "format": 1}))  # before the oracle change
         with pytest.raises(DataError) as info:
             load_episode(sidecar)
         assert message in str(info.value) and str(sidecar) in str(info.value)
+        assert "place labels of round objects changed" in str(info.value) and f"delete {folder}" in str(info.value)
+        with pytest.raises(DataError, match="has dataset format 1"):  # collect refuses it too, not resumes over it
+            collect(TASK, "train", 4, data, progress=False)
     else:
         (folder / "attempts.json").write_text("{broken")
         with pytest.raises(DataError) as info:

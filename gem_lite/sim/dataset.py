@@ -38,7 +38,11 @@ from ..perception.geometry import Grid
 from ..perception.observation import CameraView, Observation, TopDown
 from ..perception.action import Action
 
-FORMAT = 1
+FORMAT = 2
+# Bumped when what an episode means changes, not only its layout, so that old demos are refused rather
+# than trained on: 2 = the oracle carries a round object whose goal ignores yaw unturned (``sim.oracle``),
+# which changed the place labels of towers-of-hanoi-seq, align-rope and the round shapes and kinds.
+FORMAT_CHANGE = "format 2: the oracle's place labels of round objects changed"
 
 
 @dataclass
@@ -123,8 +127,9 @@ def load_episode(json_path: str | Path) -> Episode:
                                   "`gem-lite collect` with the same arguments collects it again") from e
     if meta.get("format") != FORMAT:
         raise DataError(f"episode {json_path} has dataset format {meta.get('format')} (written by gem_lite "
-                        f"{meta.get('gem_lite_version', '?')}) but this gem_lite reads format {FORMAT}; "
-                        "collect the data again with this version, or use the version that wrote it")
+                        f"{meta.get('gem_lite_version', '?')}) but this gem_lite reads format {FORMAT} "
+                        f"({FORMAT_CHANGE}); delete {json_path.parent} and collect it again, or collect into a "
+                        "fresh --data folder, or use the version that wrote it")
     if observations != t:
         raise CorruptEpisodeError(f"episode {json_path} holds {observations} observations for {t - 1} steps "
                                   f"(expected {t}); `gem-lite collect` with the same arguments collects it again")
