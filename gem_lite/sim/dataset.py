@@ -41,7 +41,8 @@ from ..perception.action import Action
 FORMAT = 2
 # Bumped when what an episode means changes, not only its layout, so that old demos are refused rather
 # than trained on: 2 = the oracle carries a round object whose goal ignores yaw unturned (``sim.oracle``),
-# which changed the place labels of towers-of-hanoi-seq, align-rope and the round shapes and kinds.
+# which changed the place labels of towers-of-hanoi-seq, align-rope, the kits' and packing-shapes' circles and
+# rings, and the round kinds of novel-object-in-box.
 FORMAT_CHANGE = "format 2: the oracle's place labels of round objects changed"
 
 
