@@ -14,8 +14,8 @@ from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entri
 from gem_lite.experiments.claims import claims_markdown
 from gem_lite.experiments.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
-from gem_lite.experiments.report import (_step_cpu_s, load_records, report_markdown, sample_efficiency, score_interval,
-                                         write_report)
+from gem_lite.experiments.report import (_step_cpu_s, estimate_cpu_s, load_records, report_markdown, sample_efficiency,
+                                         score_interval, write_report)
 from gem_lite.experiments.runner import finished_record, record_path, run_cell
 from gem_lite.models import Ablation
 from gem_lite.sim.tasks import TASKS
@@ -280,6 +280,7 @@ def test_the_page_puts_ours_next_to_the_paper_and_is_reproducible(tmp_path):
     assert 0 <= low < 75 < high <= 100
     assert "| 1 | 84 | 1 | 83 | 0.2 |" in text  # Table I: one cell run, 660 + 24 CPU seconds
     assert "`gem-lite benchmark --table 1 --only-priority 1 --workers 2`" in text
+    assert f"| {SEEN} | GEM, 1 view | not run |" in text and f"| {SEEN} | GEM, 2 views | not run |" in text
     synthetic_records(tmp_path, [1.0, 0.0, 1.0, 0.0])
     assert report_markdown({p.stem: json.loads(p.read_text()) for p in (tmp_path / "cells").glob("*.json")}) != text
 
@@ -325,6 +326,17 @@ def test_the_budget_prices_a_step_by_its_task():
     assert _step_cpu_s("cliport", "align-rope", records) == 2.0  # no model measured there: the mean step
     # an unmeasured model: the README's prior x the mean of GEM's (1 / 2) and cliport's (2 / 2) bowl ratios
     assert _step_cpu_s("transporter-lan", bowl, records) == pytest.approx(0.85 * 0.75)
+
+
+def test_the_budget_prices_training_by_the_cells_crop():
+    cell = next(c for c in table_cells(1, 1) if c.train_tasks == (SEEN,))
+    def record(crop: int, train_cpu_s: float) -> dict:
+        return {"cell": {**json.loads(json.dumps(cell.to_dict())), "place_crop": crop},
+                "collect": {"cpu_s": 0.0}, "train": {"cpu_s": train_cpu_s}, "episodes": []}
+    mine, other = record(CROP, 700.0), record(CROP - 10, 100.0)
+    both = estimate_cpu_s(cell, [other, mine])
+    assert both == estimate_cpu_s(cell, [mine])  # the other crop's training cost is left out
+    assert both - estimate_cpu_s(cell, [other]) == pytest.approx(600.0)  # alone, it is still used
 
 
 def write_scores(results: Path, table: int, row: str, family: str, rewards: dict[str, float]) -> None:

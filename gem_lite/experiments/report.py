@@ -20,8 +20,8 @@ from ..clip.backends import DEFAULT_BACKEND
 from ..io import atomic_write_bytes
 from ..training.run import TrainSpec
 from .paper import TABLE_V
-from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, measured_with, record_of, sample_efficiency_cells,
-                    table_cells, table_entries)
+from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, measured_with, protocol_of, record_of,
+                    sample_efficiency_cells, table_cells, table_entries)
 from .claims import claims_markdown
 from .multi_table import load_multi_table
 from .runner import cell_cpu_s
@@ -95,8 +95,8 @@ def _row_label(e: Entry) -> str:
     if e.table == 3:
         return "full model" if e.row == "none" else e.row
     if e.table == 5:
-        model, views = e.row.split(" ", 1)
-        return f"{MODEL_NAMES[model]}, {views}"
+        model, views = e.row.split(" ")[:2]  # e.row: "gem 1 views", the key Table V's claims share
+        return f"{MODEL_NAMES[model]}, {views} view{'s' * (views != '1')}"
     return MODEL_NAMES[e.row]
 
 
@@ -188,6 +188,7 @@ def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
     like = [r for r in records if (r["cell"]["model"], r["cell"]["demos"], r["cell"]["steps"], len(r["cell"]["train_tasks"]))
             == (cell.model, cell.demos, cell.steps, len(cell.train_tasks))]
     like = [r for r in like if tuple(r["cell"]["train_tasks"]) == cell.train_tasks] or like
+    like = [r for r in like if protocol_of(r["cell"]) == protocol_of(cell.to_dict())] or like  # the crop moves the cost
     if like:
         train_s = median(r["collect"]["cpu_s"] + r["train"]["cpu_s"] for r in like)
     else:
