@@ -182,13 +182,14 @@ def _step_cpu_s(model: str, task: str, records: list[dict]) -> float:
 
 def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
     """CPU seconds a cell not run yet should take. Training: the median of the measured cells of the
-    same model, demos, steps and tasks (else number of tasks); else the README's prior per model
-    plus the relevancy of every demo observation. Evaluation: episodes x steps per episode x CPU
-    per step of the model on each task (``_step_cpu_s``)."""
+    same model, demos, steps and tasks (else number of tasks), with the cell's CLIP and place crop
+    where one was measured; else the README's prior per model plus the relevancy of every demo
+    observation. Evaluation: episodes x steps per episode x CPU per step of the model on each task
+    (``_step_cpu_s``)."""
     like = [r for r in records if (r["cell"]["model"], r["cell"]["demos"], r["cell"]["steps"], len(r["cell"]["train_tasks"]))
             == (cell.model, cell.demos, cell.steps, len(cell.train_tasks))]
     like = [r for r in like if tuple(r["cell"]["train_tasks"]) == cell.train_tasks] or like
-    like = [r for r in like if protocol_of(r["cell"]) == protocol_of(cell.to_dict())] or like  # the crop moves the cost
+    like = [r for r in like if protocol_of(r["cell"]) == protocol_of(cell.to_dict())] or like
     if like:
         train_s = median(r["collect"]["cpu_s"] + r["train"]["cpu_s"] for r in like)
     else:
@@ -204,10 +205,12 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
     lines = ["", "## Budget plan", "",
              "CPU hours per table: measured (collect + train + evaluation CPU of the records) for the cells "
              "run, estimated for the rest (`report.estimate_cpu_s`: training as the median measured cell of the "
-             "same model, demos, steps and tasks, else the README's 10-demo figures plus 1 s of relevancy per demo "
-             "observation; evaluation as episodes x steps x CPU per step of the model on that task, measured where "
-             "possible). Hours on "
-             "2 cores = CPU hours / 2 (`--workers 2`). Cells shared by tables count in each. A cell counts as run "
+             "same model, demos, steps and tasks, with the cell's CLIP and place crop where measured, else the "
+             "README's 10-demo figures plus 1 s of relevancy per demo observation; evaluation as episodes x steps "
+             "x CPU per step of the model on that task, measured where possible). A record's collect CPU counts "
+             "only demos its cell collected itself: `gem-lite benchmark` collects every cell's demos before the "
+             "cells start (seconds per demo, small beside a cell). Hours on 2 cores = CPU hours / 2 "
+             "(`--workers 2`). Cells shared by tables count in each. A cell counts as run "
              f"only with the default CLIP ({DEFAULT_BACKEND}) and place crop ({TrainSpec.place_crop} cells); one "
              "measured with an earlier CLIP or crop is still shown in the tables, with both named, but is left to "
              "run.", "",
