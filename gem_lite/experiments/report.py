@@ -95,7 +95,7 @@ def _row_label(e: Entry) -> str:
     if e.table == 3:
         return "full model" if e.row == "none" else e.row
     if e.table == 5:
-        model, views = e.row.split(" ")[:2]  # e.row: "gem 1 views", the key Table V's claims share
+        model, views, _ = e.row.split()  # e.row: "gem 1 views", the key Table V's claims share
         return f"{MODEL_NAMES[model]}, {views} view{'s' * (views != '1')}"
     return MODEL_NAMES[e.row]
 
