@@ -167,6 +167,13 @@ def test_a_cell_writes_one_complete_record(tiny, env):
         assert record["scores"][task] == pytest.approx(50 * sum(rewards))
     assert len(record["commit"]) >= 40 and record["machine"]["eval_workers"] == 1
     assert record["eval"]["cpu_s"] > 0 and record["train"]["wall_s"] > 0 and "load_average_start" in record["machine"]
+    # this job collected the 2 train + 1 val demos itself: their stored costs sum to no more than it spent
+    # (an episode's cost that ran on from the episode before would count that one twice and pass it)
+    demos = [json.loads(p.read_text())["collect_cpu_s"] for split in ("train", "val")
+             for p in sorted((root / "data" / f"{SEEN}-{split}").glob("0*.json"))]
+    assert len(demos) == 3 and min(demos) > 0
+    assert record["collect"]["demos_cpu_s"] == pytest.approx(sum(demos))
+    assert sum(demos) <= record["collect"]["cpu_s"]
     # the views option reached the checkpoint: the agent's relevancy reads the front and left views
     agent = load_agent(root / "work" / cell.train_name / "model.ckpt")
     obs, _ = env.reset(SEEN, 10001, "test")
@@ -238,6 +245,8 @@ def test_cells_through_the_local_pool_and_submitit_local_mode(tiny, tmp_path):
     for engine, records in (("local", pooled), ("cluster", submitted)):
         assert [r["name"] for r in records] == [c.name for c in cells]
         assert all(record_path(tmp_path / engine, c).exists() for c in cells)
+        # the demos were there: the job collected nothing, yet the record knows what they cost
+        assert all(r["collect"]["demos_cpu_s"] == tiny[1]["collect"]["demos_cpu_s"] for r in records)
     # the same cells from scratch on both engines: the same training and the same rewards
     assert [[e["reward"] for e in r["episodes"]] for r in pooled] == [[e["reward"] for e in r["episodes"]] for r in submitted]
     assert [r["train"]["final_loss"] for r in pooled] == [r["train"]["final_loss"] for r in submitted]

@@ -24,7 +24,7 @@ from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, measured_with, proto
                     sample_efficiency_cells, table_cells, table_entries)
 from .claims import claims_markdown
 from .multi_table import load_multi_table
-from .runner import cell_cpu_s
+from .runner import cell_cpu_s, collect_cpu_s
 from .studies import STUDY_MODELS, StudyConfig, object_curve, spatial_curve, study_cells
 
 BOOTSTRAP = 2000
@@ -191,7 +191,7 @@ def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
     like = [r for r in like if tuple(r["cell"]["train_tasks"]) == cell.train_tasks] or like
     like = [r for r in like if protocol_of(r["cell"]) == protocol_of(cell.to_dict())] or like
     if like:
-        train_s = median(r["collect"]["cpu_s"] + r["train"]["cpu_s"] for r in like)
+        train_s = median(collect_cpu_s(r) + r["train"]["cpu_s"] for r in like)
     else:
         observations = sum((cell.demos + cell.val_demos) * _steps(t, records) for t in cell.train_tasks)
         train_s = (PRIOR_TRAIN_CPU_S[cell.model] * cell.steps / 800 * len(cell.train_tasks)
@@ -207,9 +207,10 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
              "run, estimated for the rest (`report.estimate_cpu_s`: training as the median measured cell of the "
              "same model, demos, steps and tasks, with the cell's CLIP and place crop where measured, else the "
              "README's 10-demo figures plus 1 s of relevancy per demo observation; evaluation as episodes x steps "
-             "x CPU per step of the model on that task, measured where possible). A record's collect CPU counts "
-             "only demos its cell collected itself: `gem-lite benchmark` collects every cell's demos before the "
-             "cells start (seconds per demo, small beside a cell). Hours on 2 cores = CPU hours / 2 "
+             "x CPU per step of the model on that task, measured where possible). A record's collect CPU is what "
+             "its demos cost (their episodes' `collect_cpu_s`); in records of demos collected before that field "
+             "it counts only demos the cell collected itself, which under `gem-lite benchmark` is none, since it "
+             "collects before the cells start (seconds per demo, small beside a cell). Hours on 2 cores = CPU hours / 2 "
              "(`--workers 2`). Cells shared by tables count in each. A cell counts as run "
              f"only with the default CLIP ({DEFAULT_BACKEND}) and place crop ({TrainSpec.place_crop} cells); one "
              "measured with an earlier CLIP or crop is still shown in the tables, with both named, but is left to "

@@ -10,6 +10,10 @@ Files:
 | ``WORK/TRAIN_NAME/model.ckpt`` | the checkpoint (resumed by ``training.run.train``; ``Cell.train_name``: cells that differ only in their evaluation share it) |
 | ``WORK/NAME/episodes.json`` | the episodes done so far (an interrupted evaluation resumes from it) |
 
+The record's ``collect`` holds the wall and CPU seconds this job spent collecting (0 when the demos were
+there, as under ``gem-lite benchmark``, which collects before the cells start) and ``demos_cpu_s``, what
+the cell's demos cost whoever collected them (the episodes' ``collect_cpu_s``; None for older demos).
+
 A cell whose record exists with the same settings is skipped. Every write is atomic. A resumed
 cell's training time adds the training loop of the parts before (``train.earlier_parts``, from
 the checkpoint; None when the checkpoint predates it, and then only this part is counted). Two
@@ -30,6 +34,7 @@ import torch
 
 from ..config import PACKAGE_DIR
 from ..io import atomic_write_json
+from ..sim.dataset import episode_dir, list_episodes
 from ..sim.rollout import collect
 from ..sim.seeds import split_seeds
 from ..training.run import train
@@ -75,6 +80,17 @@ def prepare_data(cells: list[Cell], data_dir: str | Path, progress: bool = False
             collect(task, "val", val, data_dir, progress=progress)
 
 
+def demos_cpu_s(cell: Cell, data_dir: str | Path) -> float | None:
+    """CPU seconds that collecting the cell's train and val demos cost (their episodes' ``collect_cpu_s``),
+    None when one of them predates that field."""
+    costs = []
+    for task in cell.train_tasks:
+        for split, n in (("train", cell.demos), ("val", cell.val_demos)):
+            paths = list_episodes(episode_dir(data_dir, task, split))[:n]
+            costs += [json.loads(path.read_text()).get("collect_cpu_s") for path in paths]
+    return None if None in costs else float(sum(costs))
+
+
 def git_commit() -> str:
     """HEAD of the kit's repository, with '+dirty' when tracked files differ; 'unknown' without git."""
     def git(*args):
@@ -105,9 +121,15 @@ def evaluate_cell(cell: Cell, ckpt: Path, partial: Path, workers: int = 1, progr
     return sorted(episodes, key=lambda e: order[(e["task"], e["seed"])])
 
 
+def collect_cpu_s(record: dict) -> float:
+    """A record's collection CPU: its demos' cost where known, else what the job itself collected."""
+    demos = record["collect"].get("demos_cpu_s")
+    return record["collect"]["cpu_s"] if demos is None else demos
+
+
 def cell_cpu_s(record: dict) -> float:
     """A record's CPU seconds: collection + training + evaluation (every worker's episodes)."""
-    return record["collect"]["cpu_s"] + record["train"]["cpu_s"] + record["eval"]["cpu_s"]
+    return collect_cpu_s(record) + record["train"]["cpu_s"] + record["eval"]["cpu_s"]
 
 
 def machine_facts(workers: int) -> dict:
@@ -129,7 +151,8 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     resumed = ckpt.exists()
     t0, c0 = time.perf_counter(), time.process_time()
     prepare_data([cell], data_dir, progress)
-    collect_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+    collect_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                    "demos_cpu_s": demos_cpu_s(cell, data_dir)}
     t0, c0 = time.perf_counter(), time.process_time()
     trainer = train(cell.spec(), data_dir, ckpt, cell.train_config(), progress=progress)
     train_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
@@ -154,5 +177,5 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     return record
 
 
-__all__ = ["cell_cpu_s", "checkpoint_path", "evaluate_cell", "finished_record", "git_commit", "machine_facts",
-           "prepare_data", "record_path", "run_cell"]
+__all__ = ["cell_cpu_s", "checkpoint_path", "collect_cpu_s", "demos_cpu_s", "evaluate_cell", "finished_record",
+           "git_commit", "machine_facts", "prepare_data", "record_path", "run_cell"]

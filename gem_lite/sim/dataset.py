@@ -19,7 +19,8 @@ npz arrays (T = number of steps + 1 observations, V views):
 
 JSON: format, task, split, seed, instructions (one per step), actions, rewards, total_reward,
 pick_bodies / place_bodies per step, pick_symmetries per step (rad, one per pick body,
-``Goal.pick_symmetries``), cameras, grid, gem_lite version.
+``Goal.pick_symmetries``), cameras, grid, gem_lite version, collect_cpu_s (the CPU seconds of this
+episode and the failed attempts before it; absent or null in older episodes).
 """
 from __future__ import annotations
 
@@ -84,8 +85,10 @@ def episode_dir(data_dir: str | Path, task: str, split: str) -> Path:
 
 
 def save_episode(folder: Path, seed: int, task: str, split: str, observations: list[Observation],
-                 actions: list[Action], rewards: list[float], infos: list[dict], store_views: bool = True) -> Path:
-    """Write one episode (npz first, then the JSON that makes it visible). Returns the JSON path."""
+                 actions: list[Action], rewards: list[float], infos: list[dict], store_views: bool = True,
+                 collect_cpu_s: float | None = None) -> Path:
+    """Write one episode (npz first, then the JSON that makes it visible). Returns the JSON path.
+    ``collect_cpu_s``: see the module docstring (a cell's record sums them: ``experiments.runner``)."""
     tops = [o.top_down for o in observations]
     arrays = {"colormap": np.stack([t.colormap for t in tops]), "heightmap": np.stack([t.heightmap for t in tops]),
               "top_segmentation": np.stack([t.segmentation for t in tops])}
@@ -105,6 +108,7 @@ def save_episode(folder: Path, seed: int, task: str, split: str, observations: l
         "pick_symmetries": [i["pick_symmetries"] for i in infos[:-1]],
         "cameras": [asdict(v.camera) for v in observations[0].views],
         "grid": {"bounds": [list(b) for b in grid.bounds], "pixel_size": grid.pixel_size},
+        "collect_cpu_s": collect_cpu_s,
     }
     return atomic_write_json(folder / f"{name}.json", meta)
 

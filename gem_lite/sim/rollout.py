@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import random
+import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -158,7 +159,7 @@ def collect(task: str, split: str, n: int, data_dir: str | Path, env_config: Env
     seeds = itertools.chain(redo, itertools.count(first, 2))  # corrupt episodes' seeds first, then new ones
     bar = tqdm(total=n, initial=min(len(existing), n), desc=f"collect {task}-{split}", disable=not progress)
     with Environment(env_config) as env:
-        attempts = 0
+        attempts, cpu0 = 0, time.process_time()
         while len(existing) < n and attempts < max_attempts:
             seed = next(seeds)
             if split == "val" and seed >= 10000:
@@ -170,8 +171,10 @@ def collect(task: str, split: str, n: int, data_dir: str | Path, env_config: Env
                 record = None
             if record is not None and record.total_reward > 0.99:
                 existing.append(save_episode(folder, seed, task, split, record.observations, record.actions,
-                                             record.rewards, record.infos, store_views))
+                                             record.rewards, record.infos, store_views,
+                                             collect_cpu_s=time.process_time() - cpu0))
                 bar.update(1)
+                cpu0 = time.process_time()  # the next episode's cost starts here, its failed attempts included
             if last is None or seed > last:
                 write_last_attempt(folder, seed)
                 last = seed
