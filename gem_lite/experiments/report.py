@@ -208,13 +208,12 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
              "same model, demos, steps and tasks, with the cell's CLIP and place crop where measured, else the "
              "README's 10-demo figures plus 1 s of relevancy per demo observation; evaluation as episodes x steps "
              "x CPU per step of the model on that task, measured where possible). A record's collect CPU is what "
-             "its demos cost (their episodes' `collect_cpu_s`); in records of demos collected before that field "
-             "it counts only demos the cell collected itself, which under `gem-lite benchmark` is none, since it "
-             "collects before the cells start (seconds per demo, small beside a cell). Hours on 2 cores = CPU hours / 2 "
-             "(`--workers 2`). Cells shared by tables count in each. A cell counts as run "
-             f"only with the default CLIP ({DEFAULT_BACKEND}) and place crop ({TrainSpec.place_crop} cells); one "
-             "measured with an earlier CLIP or crop is still shown in the tables, with both named, but is left to "
-             "run.", "",
+             "its demos cost (their episodes' `collect_cpu_s`); a record of older demos counts only what its cell "
+             "collected itself, none under `gem-lite benchmark`, which collects before the cells start (seconds "
+             "per demo, small beside a cell). Hours on 2 cores = CPU hours / 2 (`--workers 2`). Cells shared by "
+             f"tables count in each. A cell counts as run only with the default CLIP ({DEFAULT_BACKEND}) and place "
+             f"crop ({TrainSpec.place_crop} cells); one measured with an earlier CLIP or crop is still shown in the "
+             "tables, with both named, but is left to run.", "",
              "| table | cells | run | left | CPU h run | CPU h left (est.) | hours left on 2 cores |",
              "|---|---|---|---|---|---|---|"]
     for table in TABLES:
