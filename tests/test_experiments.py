@@ -378,7 +378,7 @@ def test_the_claims_are_checked_on_the_measured_cells(tmp_path):
     assert "holds on the 1 of 7" in claim(tmp_path, "- **GEM above both")
 
     full, gone = f"{pyramid}-seen-colors", f"{pyramid}-unseen-colors"
-    assert claim(tmp_path, "- Table III, no-relevancy").endswith("not measured.")
+    assert ": not measured. The kit's switch: neither module" in claim(tmp_path, "- Table III, no-relevancy")
     write_scores(tmp_path, 3, "none", pyramid, {full: 0.9, gone: 0.8})
     write_scores(tmp_path, 3, "no-relevancy", pyramid, {full: 0.85, gone: 0.3})  # unseen 30 < 40: collapsed
     assert ": holds (seen 90.0 -> 85.0, unseen 80.0 -> 30.0)" in claim(tmp_path, "- Table III, no-relevancy")
@@ -386,6 +386,7 @@ def test_the_claims_are_checked_on_the_measured_cells(tmp_path):
     assert ": does not hold" in claim(tmp_path, "- Table III, no-relevancy")
     write_scores(tmp_path, 3, "no-steerable-kernel", pyramid, {full: 0.1, gone: 0.5})  # seen only
     assert ": does not hold" in claim(tmp_path, "- Table III, no-steerable-kernel")
+    assert claim(tmp_path, "- Table III, no-steerable-kernel").endswith("(`Ablation.no_steerable_kernel`).")
 
     write_scores(tmp_path, 5, "gem 1 views", bowl, {SEEN: 0.9, UNSEEN: 0.5})  # 3 views (Table I's cell): 100 / 80
     assert ": holds (3 -> 1: seen +10.0 lost, unseen +30.0 lost)" in claim(tmp_path, "- Table V, GEM with 1 view")

@@ -69,6 +69,15 @@ def _verdict(holds: bool) -> str:
     return "holds" if holds else "does not hold"
 
 
+SWITCHES = {"no-relevancy": "The kit's switch: neither module multiplies its features by R "
+                            "(`Ablation.no_relevancy`).",
+            "no-steerable-kernel": "The kit's switch: the pick kernel psi(l) is copied, not rotated, so every "
+                                   "pick has yaw 0; the place kernels still turn, and the place yaw is relative "
+                                   "to the pick's (`Ablation.no_steerable_kernel`)."}
+"""What each Table III switch turns off here (``models.ablations``), said beside its verdict, since the paper
+does not say how far its rows reach."""
+
+
 def table_iii_lines(records: dict[str, dict], demos: int) -> list[str]:
     ours = scores(records, 3, demos)
     seen, unseen = next(e.cell.eval_tasks for e in table_entries(3))
@@ -77,12 +86,12 @@ def table_iii_lines(records: dict[str, dict], demos: int) -> list[str]:
                                            ("no-steerable-kernel", "both collapse", (True, True))):
         keys = [(row, v) for row in ("none", ablation) for v in (seen, unseen)]
         if not all(k in ours for k in keys):
-            lines.append(f"- Table III, {ablation} ({demos} demos): {claim}: not measured.")
+            lines.append(f"- Table III, {ablation} ({demos} demos): {claim}: not measured. {SWITCHES[ablation]}")
             continue
         collapsed = tuple(ours[ablation, v] < COLLAPSE * ours["none", v] for v in (seen, unseen))
         lines.append(f"- Table III, {ablation} ({demos} demos): {claim}: {_verdict(collapsed == must_collapse)} "
                      f"(seen {ours['none', seen]:.1f} -> {ours[ablation, seen]:.1f}, unseen "
-                     f"{ours['none', unseen]:.1f} -> {ours[ablation, unseen]:.1f}).")
+                     f"{ours['none', unseen]:.1f} -> {ours[ablation, unseen]:.1f}). {SWITCHES[ablation]}")
     return lines
 
 
