@@ -158,8 +158,9 @@ def collect(task: str, split: str, n: int, data_dir: str | Path, env_config: Env
     max_attempts = 10 * n if max_attempts is None else max_attempts
     seeds = itertools.chain(redo, itertools.count(first, 2))  # corrupt episodes' seeds first, then new ones
     bar = tqdm(total=n, initial=min(len(existing), n), desc=f"collect {task}-{split}", disable=not progress)
+    cpu0 = time.process_time()  # the first episode's cost includes starting the simulator
     with Environment(env_config) as env:
-        attempts, cpu0 = 0, time.process_time()
+        attempts = 0
         while len(existing) < n and attempts < max_attempts:
             seed = next(seeds)
             if split == "val" and seed >= 10000:
