@@ -186,6 +186,9 @@ def test_a_finished_cell_is_skipped_and_other_settings_are_not(tiny, monkeypatch
     def no_training(*a, **k):
         raise AssertionError("a finished cell was trained again")
 
+    def no_collection(*a, **k):
+        raise AssertionError("demos were collected for a finished cell")
+
     monkeypatch.setattr(runner, "train", no_training)
     assert run_cell(cell, root / "results", root / "data", 1, root / "work") == record
     stale = tiny[2] / "stale"
@@ -195,6 +198,10 @@ def test_a_finished_cell_is_skipped_and_other_settings_are_not(tiny, monkeypatch
     assert finished_record(stale, cell) is None  # same file name, other settings: not finished
     with pytest.raises(AssertionError, match="trained again"):
         run_cell(cell, stale, root / "data", 1, root / "work")
+    monkeypatch.setattr(runner, "collect", no_collection)  # the pool collects only for unfinished cells
+    assert run_local([cell], root / "results", root / "no-data", work_dir=root / "work") == [record]
+    with pytest.raises(AssertionError, match="demos were collected"):
+        run_local([cell], stale, root / "no-data", work_dir=root / "work")
 
 
 def test_an_interrupted_evaluation_resumes_where_it_stopped(tiny, monkeypatch, tmp_path):

@@ -4,8 +4,8 @@
 
 Demonstrations are collected first, in one job (``runner.prepare_data``): cells collecting into
 one data folder at the same time would race. Then every cell is one independent job
-(``runner.run_cell``); finished cells are skipped, interrupted ones resume, so rerunning the same
-command after a crash or a cluster pre-emption finishes the rest.
+(``runner.run_cell``); finished cells are skipped (their demos are not collected again), interrupted
+ones resume, so rerunning the same command after a crash or a cluster pre-emption finishes the rest.
 
 Why submitit: it is the engine robot-learning labs already use to put Python functions on Slurm
 (FAIR's, with the Slurm clusters most universities run); a job is a pickled function call, so the
@@ -23,7 +23,7 @@ import torch
 
 from ..errors import MissingError
 from .cells import Cell
-from .runner import DEFAULT_WORK, prepare_data, run_cell
+from .runner import DEFAULT_WORK, finished_record, prepare_data, run_cell
 
 ENGINES = ("local", "submitit")
 
@@ -34,11 +34,17 @@ def _run_threads(threads: int, cell: Cell, results_dir, data_dir, workers: int, 
     return run_cell(cell, results_dir, data_dir, workers, work_dir)
 
 
+def _unfinished(cells: list[Cell], results_dir) -> list[Cell]:
+    """The cells without a finished record: only they need demos (a rerun of a whole table would
+    otherwise collect every task's demos again before skipping the finished cells)."""
+    return [c for c in cells if finished_record(results_dir, c) is None]
+
+
 def run_local(cells: list[Cell], results_dir, data_dir, jobs: int = 1, workers: int = 1,
               work_dir=DEFAULT_WORK, progress: bool = False) -> list[dict]:
     """Cells ``jobs`` at a time in spawned processes (``jobs=1``: one after the other, here),
     each training with cores / jobs torch threads and evaluating with ``workers`` processes."""
-    prepare_data(cells, data_dir, progress)
+    prepare_data(_unfinished(cells, results_dir), data_dir, progress)
     if jobs == 1:
         return [run_cell(c, results_dir, data_dir, workers, work_dir, progress) for c in cells]
     threads = max(1, (os.cpu_count() or 1) // jobs)
@@ -67,7 +73,7 @@ def run_submitit(cells: list[Cell], results_dir, data_dir, executor, workers: in
     """The demo collection as one job, then every cell as one job (a Slurm job array); waits for
     all of them and returns their records. Paths must be on storage every node sees."""
     results_dir, data_dir, work_dir = (Path(p).resolve() for p in (results_dir, data_dir, work_dir))
-    executor.submit(prepare_data, cells, data_dir).result()
+    executor.submit(prepare_data, _unfinished(cells, results_dir), data_dir).result()
     with executor.batch():
         jobs = [executor.submit(_run_threads, workers, c, results_dir, data_dir, workers, work_dir) for c in cells]
     return [job.result() for job in jobs]
