@@ -116,7 +116,7 @@ def cmd_train(args) -> None:
     config = TrainConfig(steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                          select_every=args.select_every, select_episodes=args.select_episodes)
     t0 = time.perf_counter()
-    trainer = train(spec, args.data, args.out, config, args.device)
+    trainer = train(spec, args.data, args.out, config, args.device, workers=args.workers)
     last = trainer.history[-1] if trainer.history else {}
     val = [h["val_loss"] for h in trainer.history if "val_loss" in h]
     print(f"trained {args.model} on {', '.join(args.task)} ({args.demos} demos) for {trainer.step} steps in "
@@ -290,6 +290,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="camera views of GEM's multi-view relevancy, front first (Table V)")
     p.add_argument("--place-crop", type=int, default=PlaceConfig.crop_size,
                    help=f"place kernel size in feature cells, odd (default {PlaceConfig.crop_size}; 2 px each)")
+    p.add_argument("--workers", type=count(1, 256), default=1,
+                   help="processes that play the val episodes of --select-every (one core each; same scores)")
     p.add_argument("--device", default="cpu", help="cpu or cuda")
     p.set_defaults(func=cmd_train)
 
@@ -313,7 +315,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--table", type=int, choices=TABLES, help="the table whose cells to run")
     p.add_argument("--study", choices=STUDIES, help="a generalisation study of Sec. IV-C to run instead (Fig. 7)")
     p.add_argument("--only-priority", type=int, default=None, metavar="K", help="only cells of priority <= K (1-7)")
-    p.add_argument("--workers", type=int, default=1, help="evaluation worker processes per cell (one core each)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes per cell for its selection and test episodes (one core each)")
     p.add_argument("--jobs", type=int, default=1, help="cells at a time (--engine local)")
     p.add_argument("--engine", default="local", choices=ENGINES, help="local processes, or submitit (Slurm)")
     p.add_argument("--cluster", default=None, choices=("slurm", "local"),

@@ -1,11 +1,13 @@
 """The benchmark harness: the tables' cells, a cell's record (skip, resume), parallel evaluation,
 the local pool and submitit's local mode, and the results page (byte for byte from the records)."""
+import copy
 import json
 import shutil
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import torch
 
 from gem_lite.experiments import episodes as episodes_module
 from gem_lite.experiments import runner
@@ -21,7 +23,8 @@ from gem_lite.models import Ablation
 from gem_lite.sim.tasks import TASKS
 from gem_lite.training.agent import load_agent
 from gem_lite.training.data import relevancy_config
-from gem_lite.training.run import TrainSpec
+from gem_lite.io import load_torch
+from gem_lite.training.run import TrainSpec, pooled_val_scorer, val_scorer
 
 CROP = TrainSpec.place_crop
 
@@ -240,6 +243,43 @@ def test_two_workers_give_the_same_episodes_as_one(tiny):
     assert [(e["task"], e["seed"]) for e in two] == jobs
     assert [(e["reward"], e["actions"]) for e in one] == [(e["reward"], e["actions"]) for e in two]
     assert one[0]["actions"] != one[1]["actions"]  # control: the actions say which episode it was
+
+
+def noisy(policy, scale: float, seed: int = 0):
+    """A copy of ``policy`` with Gaussian noise of ``scale`` x each weight tensor's spread."""
+    policy = copy.deepcopy(policy)
+    with torch.random.fork_rng(), torch.no_grad():
+        torch.manual_seed(seed)
+        for w in policy.parameters():
+            w.add_(torch.randn_like(w) * scale * (w.std() if w.numel() > 1 else 1))
+    return policy
+
+
+def test_selection_on_two_workers_scores_what_one_process_does(tiny):
+    cell, _, root = tiny
+    ckpt = root / "work" / cell.train_name / "model.ckpt"
+    agent = load_agent(ckpt)
+    tasks = (SEEN, UNSEEN)
+    serial = val_scorer(agent.extractor, tasks, 3, progress=False)
+    pooled = pooled_val_scorer(load_torch(ckpt, "checkpoint", "")["run"], tasks, 3, workers=2)
+    scores = []
+    for policy in (agent.policy, noisy(agent.policy, 1.25), noisy(agent.policy, 1.5)):
+        score, cpu_s = pooled(policy)
+        assert score == serial(policy) and cpu_s > 0
+        scores.append(score)
+    # control: the weights reach the workers (the scores differ), and a partial score shows that both
+    # sides played the same episodes (the tiny model scores 100 here, its noisy copies 67 and 28)
+    assert len(set(scores)) > 1 and any(0 < s < 100 for s in scores)
+
+
+def test_a_cell_on_two_workers_counts_their_selection_cpu_as_training(tiny, tmp_path, monkeypatch):
+    cell = replace(tiny[0], eval_tasks=(SEEN,), select_every=5, select_episodes=2)
+    monkeypatch.setattr(runner.time, "process_time", lambda: 0.0)  # this process's own CPU now reads 0
+    record = run_cell(cell, tmp_path / "results", tiny[2] / "data", 2, tmp_path / "work")
+    curve = record["train"]["selection"]["curve"]
+    assert [c["step"] for c in curve] == [5, 10] and min(c["worker_cpu_s"] for c in curve) > 0
+    assert record["train"]["cpu_s"] == pytest.approx(sum(c["worker_cpu_s"] for c in curve))
+    assert record["eval"]["cpu_s"] > 0  # the test episodes' CPU, also counted in the workers
 
 
 def test_cells_through_the_local_pool_and_submitit_local_mode(tiny, tmp_path):

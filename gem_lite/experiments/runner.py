@@ -141,7 +141,9 @@ def machine_facts(workers: int) -> dict:
 
 def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers: int = 1,
              work_dir: str | Path = DEFAULT_WORK, progress: bool = False) -> dict:
-    """Run ``cell`` unless its record exists (see the module docstring); returns the record."""
+    """Run ``cell`` unless its record exists (see the module docstring); returns the record. workers:
+    processes for the val episodes of checkpoint selection and for the test episodes (their CPU is
+    in the record's ``train`` and ``eval``)."""
     record = finished_record(results_dir, cell)
     if record is not None:
         return record
@@ -154,11 +156,12 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     collect_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
                     "demos_cpu_s": demos_cpu_s(cell, data_dir)}
     t0, c0 = time.perf_counter(), time.process_time()
-    trainer = train(cell.spec(), data_dir, ckpt, cell.train_config(), progress=progress)
+    trainer = train(cell.spec(), data_dir, ckpt, cell.train_config(), progress=progress, workers=workers)
     train_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
     earlier = trainer.earlier_elapsed  # the training parts before an interruption, None if unknown
     if earlier is not None:
         train_time = {k: train_time[k] + earlier[k] for k in train_time}
+    train_time["cpu_s"] += sum(c.get("worker_cpu_s", 0.0) for c in trainer.selection["curve"])  # --workers > 1
     t1 = time.perf_counter()
     episodes = evaluate_cell(cell, ckpt, work / "episodes.json", workers, progress)
     eval_time = {"wall_s": time.perf_counter() - t1, "cpu_s": sum(e["cpu_s"] for e in episodes)}

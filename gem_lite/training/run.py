@@ -9,9 +9,11 @@ demonstrations, so evaluation never reads the training data again.
 """
 from __future__ import annotations
 
+import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from ..errors import InputError, MissingError
@@ -21,6 +23,7 @@ from ..relevancy.extractor import VIEW_ORDER, RelevancyExtractor, first_views
 from ..relevancy.visual import database_from_episodes
 from ..sim.dataset import Episode, episode_dir, list_episodes, load_episodes
 from ..sim.rollout import EvalResult, collect, evaluate
+from ..sim.seeds import split_seeds
 from ..sim.tasks import make_task
 from ..sim.env import Environment
 from .agent import Agent, load_agent
@@ -96,9 +99,10 @@ def validation_demos(data: str | Path, task: str, n: int, progress: bool = True)
 
 
 def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfig = TrainConfig(),
-          device: str = "cpu", progress: bool = True) -> Trainer:
+          device: str = "cpu", progress: bool = True, workers: int = 1) -> Trainer:
     """Train ``spec`` on the demonstrations in ``data`` into checkpoint ``out`` (see module docstring).
-    An existing ``out`` of the same run is resumed; of another run, refused. Returns the trainer."""
+    An existing ``out`` of the same run is resumed; of another run, refused. workers: processes that
+    play the val episodes of checkpoint selection (the same scores for any number). Returns the trainer."""
     out = Path(out)
     if out.is_dir():
         raise InputError(f"--out {out} is a folder; give a checkpoint file path such as {out / 'gem.ckpt'}")
@@ -119,7 +123,12 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
 
     run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
            "train_seeds": [ep.seed for ep in train_eps], "database": None if database is None else database.to_state()}
-    scorer = val_scorer(extractor, spec.tasks, config.select_episodes, progress) if config.select_every else None
+    if workers < 1:
+        raise InputError(f"workers must be at least 1, got {workers} (--workers)")
+    scorer = None
+    if config.select_every:
+        scorer = (val_scorer(extractor, spec.tasks, config.select_episodes, progress) if workers == 1 else
+                  pooled_val_scorer(run, spec.tasks, config.select_episodes, workers))
     trainer = Trainer(policy, examples, config, val_examples, out, run, device, scorer)
     if trainer.resume() and progress:
         print(f"resuming {out} at step {trainer.step}")
@@ -138,6 +147,31 @@ def val_scorer(extractor: RelevancyExtractor, tasks: tuple[str, ...], n_episodes
         agent = Agent(policy, extractor, tasks)
         scores = [evaluate(agent, task, "val", n_episodes, env=env, progress=progress).score for task in tasks]
         return float(sum(scores) / len(scores))
+
+    return scorer
+
+
+def pooled_val_scorer(run: dict, tasks: tuple[str, ...], n_episodes: int, workers: int):
+    """``val_scorer``'s scores with the episodes shared by ``workers`` processes (one torch thread
+    each, ``experiments.episodes``), returned with the CPU seconds they spent (``Trainer``'s scorer).
+    The policy goes to them as a checkpoint of the run. Selection took 8 to 73 % of the training time
+    of the committed GEM cells (packing-shapes to align-rope, ``results/cells``), and the training
+    process only waits meanwhile."""
+    from ..experiments.episodes import run_episodes  # the pool imports this module: import it late
+
+    jobs = [(task, seed) for task in tasks for seed in split_seeds("val", n_episodes)]
+
+    def scorer(policy) -> tuple[float, float]:
+        rewards: dict[str, list[float]] = {task: [] for task in tasks}
+        cpu_s = 0.0
+        with tempfile.TemporaryDirectory() as folder:
+            ckpt = Path(folder) / "select.ckpt"
+            weights = {k: v.detach().cpu() for k, v in policy.state_dict().items()}
+            torch.save({"model": weights, "policy": policy.describe(), "run": run}, ckpt)
+            for episode in run_episodes(str(ckpt), jobs, workers, "val"):
+                rewards[episode["task"]].append(episode["reward"])
+                cpu_s += episode["cpu_s"]
+        return float(np.mean([100.0 * float(np.mean(r)) for r in rewards.values()])), cpu_s
 
     return scorer
 

@@ -94,12 +94,14 @@ class Trainer:
     """Trains ``policy`` on ``examples``; ``val_examples`` (optional) give the validation loss.
     run: saved with every checkpoint and compared on resume (a checkpoint of another run is refused).
     scorer: ``scorer(policy) -> float``, higher is better (the val score in the simulator); called
-    every ``config.select_every`` steps, the best weights are kept (ties: the earlier step)."""
+    every ``config.select_every`` steps, the best weights are kept (ties: the earlier step). A scorer
+    that plays its episodes in other processes returns ``(score, their CPU seconds)``, which this
+    process's clock does not see; the curve keeps them as ``worker_cpu_s``."""
 
     def __init__(self, policy: torch.nn.Module, examples: list[Example], config: TrainConfig = TrainConfig(),
                  val_examples: list[Example] | None = None, checkpoint: str | Path | None = None,
                  run: dict | None = None, device: str | torch.device = "cpu",
-                 scorer: Callable[[torch.nn.Module], float] | None = None):
+                 scorer: Callable[[torch.nn.Module], float | tuple[float, float]] | None = None):
         if not examples:
             raise InputError("no training examples: collect demonstrations first (gem-lite collect)")
         self.device = torch.device(device)
@@ -179,8 +181,11 @@ class Trainer:
         """Score the policy now (``scorer``), record it on the curve (with the seconds the check
         took: the cost of selection) and keep it if strictly best."""
         t0 = time.perf_counter()
-        score = float(self.scorer(self.policy))
-        self.selection["curve"].append({"step": self.step, "score": score, "wall_s": time.perf_counter() - t0})
+        result = self.scorer(self.policy)
+        score, worker_cpu_s = result if isinstance(result, tuple) else (result, None)
+        score = float(score)
+        check = {"step": self.step, "score": score, "wall_s": time.perf_counter() - t0}
+        self.selection["curve"].append(check if worker_cpu_s is None else {**check, "worker_cpu_s": worker_cpu_s})
         best = self.selection["best_score"]
         if best is None or score > best:
             self.selection.update(best_step=self.step, best_score=score)
