@@ -171,7 +171,8 @@ def pooled_val_scorer(run: dict, tasks: tuple[str, ...], n_episodes: int, worker
             for episode in run_episodes(str(ckpt), jobs, workers, "val"):
                 rewards[episode["task"]].append(episode["reward"])
                 cpu_s += episode["cpu_s"]
-        return float(np.mean([100.0 * float(np.mean(r)) for r in rewards.values()])), cpu_s
+        scores = [100.0 * float(np.mean(rewards[task])) for task in tasks]  # as EvalResult.score, then val_scorer
+        return float(sum(scores) / len(scores)), cpu_s
 
     return scorer
 
