@@ -106,7 +106,7 @@ def test_a_val_cell_shares_the_checkpoint_and_scores_val_seeds(tiny, monkeypatch
     calls = []
     real = episodes_module._episode
     monkeypatch.setattr(episodes_module, "_episode", lambda job: calls.append(job) or real(job))
-    monkeypatch.setattr(runner, "train", lambda spec, data, ckpt, config, progress: _Finished(ckpt))  # no retraining
+    monkeypatch.setattr(runner, "train", lambda spec, data, ckpt, config, progress, workers: _Finished(ckpt))  # no retraining
     scored = run_cell(val, root / "results", root / "data", 1, root / "work")
     assert calls == [(SEEN, 1, "val"), (UNSEEN, 1, "val")]
     assert scored["eval"]["split"] == "val" and scored["eval"]["seeds"] == [1]
@@ -120,7 +120,7 @@ class _Finished:
 
     def __init__(self, ckpt):
         assert Path(ckpt).exists()
-        self.step, self.history, self.selection = 10, [{"loss": 0.0}], {}
+        self.step, self.history, self.selection = 10, [{"loss": 0.0}], {"curve": []}
         self.run = {"train_seeds": [0, 2]}
         self.earlier_elapsed = {"wall_s": 50.0, "cpu_s": 40.0}  # the training done before this part
 
