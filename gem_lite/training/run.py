@@ -104,6 +104,8 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
     An existing ``out`` of the same run is resumed; of another run, refused. workers: processes that
     play the val episodes of checkpoint selection (the same scores for any number). Returns the trainer."""
     out = Path(out)
+    if workers < 1:  # before any slow work
+        raise InputError(f"workers must be at least 1, got {workers} (--workers)")
     if out.is_dir():
         raise InputError(f"--out {out} is a folder; give a checkpoint file path such as {out / 'gem.ckpt'}")
     backend = load_backend(spec.backend, device)  # before any slow work: an unavailable backend fails at once
@@ -123,8 +125,6 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
 
     run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
            "train_seeds": [ep.seed for ep in train_eps], "database": None if database is None else database.to_state()}
-    if workers < 1:
-        raise InputError(f"workers must be at least 1, got {workers} (--workers)")
     scorer = None
     if config.select_every:
         scorer = (val_scorer(extractor, spec.tasks, config.select_episodes, progress) if workers == 1 else
@@ -154,7 +154,7 @@ def val_scorer(extractor: RelevancyExtractor, tasks: tuple[str, ...], n_episodes
 def pooled_val_scorer(run: dict, tasks: tuple[str, ...], n_episodes: int, workers: int):
     """``val_scorer``'s scores with the episodes shared by ``workers`` processes (one torch thread
     each, ``experiments.episodes``), returned with the CPU seconds they spent (``Trainer``'s scorer).
-    The policy goes to them as a checkpoint of the run. Selection took 8 to 73 % of the training time
+    The policy goes to them as a checkpoint of the run. Selection took 8 to 73 % of the training wall time
     of the committed GEM cells (packing-shapes to align-rope, ``results/cells``), and the training
     process only waits meanwhile."""
     from ..experiments.episodes import run_episodes  # the pool imports this module: import it late

@@ -183,9 +183,12 @@ class Trainer:
         t0 = time.perf_counter()
         result = self.scorer(self.policy)
         score, worker_cpu_s = result if isinstance(result, tuple) else (result, None)
-        check = {"step": self.step, "score": float(score), "wall_s": time.perf_counter() - t0}
-        self.selection["curve"].append(check if worker_cpu_s is None else {**check, "worker_cpu_s": worker_cpu_s})
-        score, best = check["score"], self.selection["best_score"]
+        score = float(score)
+        check = {"step": self.step, "score": score, "wall_s": time.perf_counter() - t0}
+        if worker_cpu_s is not None:
+            check["worker_cpu_s"] = worker_cpu_s
+        self.selection["curve"].append(check)
+        best = self.selection["best_score"]
         if best is None or score > best:
             self.selection.update(best_step=self.step, best_score=score)
             self.best_model = {k: v.detach().clone() for k, v in self.policy.state_dict().items()}
