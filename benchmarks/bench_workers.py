@@ -1,4 +1,4 @@
-"""How much faster ``--workers 2`` evaluates than ``--workers 1``, in one run (``experiments.episodes``).
+"""How much faster ``--workers 2`` evaluates than ``--workers 1``, in one run (``training.episodes``).
 
     python benchmarks/bench_workers.py --ckpt runs/benchmark/gem_XXXX/model.ckpt
     python benchmarks/bench_workers.py --ckpt CKPT --task put-block-in-bowl-seen-colors --episodes 50
@@ -16,7 +16,7 @@ import argparse
 import os
 import time
 
-from gem_lite.experiments.episodes import run_episodes
+from gem_lite.training.episodes import run_episodes
 from gem_lite.sim.seeds import split_seeds
 
 

@@ -9,12 +9,12 @@ from pathlib import Path
 import pytest
 import torch
 
-from gem_lite.experiments import episodes as episodes_module
+from gem_lite.training import episodes as episodes_module
 from gem_lite.experiments import runner
 from gem_lite.clip.backends import DEFAULT_BACKEND
 from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entries
 from gem_lite.experiments.claims import claims_markdown
-from gem_lite.experiments.episodes import run_episodes
+from gem_lite.training.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
 from gem_lite.experiments.report import (_step_cpu_s, estimate_cpu_s, load_records, report_markdown, sample_efficiency,
                                          score_interval, write_report)

@@ -37,9 +37,9 @@ from ..io import atomic_write_json
 from ..sim.dataset import episode_dir, list_episodes
 from ..sim.rollout import collect
 from ..sim.seeds import split_seeds
+from ..training.episodes import run_episodes
 from ..training.run import train
 from .cells import Cell
-from .episodes import run_episodes
 
 DEFAULT_WORK = Path("runs/benchmark")
 

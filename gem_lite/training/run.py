@@ -27,6 +27,7 @@ from ..sim.seeds import split_seeds
 from ..sim.tasks import make_task
 from ..sim.env import Environment
 from .agent import Agent, load_agent
+from .episodes import run_episodes
 from .data import examples_from_episodes, relevancy_config
 from .policies import make_policy
 from .trainer import TrainConfig, Trainer
@@ -153,12 +154,10 @@ def val_scorer(extractor: RelevancyExtractor, tasks: tuple[str, ...], n_episodes
 
 def pooled_val_scorer(run: dict, tasks: tuple[str, ...], n_episodes: int, workers: int):
     """``val_scorer``'s scores with the episodes shared by ``workers`` processes (one torch thread
-    each, ``experiments.episodes``), returned with the CPU seconds they spent (``Trainer``'s scorer).
+    each, ``training.episodes``), returned with the CPU seconds they spent (``Trainer``'s scorer).
     The policy goes to them as a checkpoint of the run. Selection took 8 to 73 % of the training wall time
     of the committed GEM cells (packing-shapes to align-rope, ``results/cells``), and the training
     process only waits meanwhile."""
-    from ..experiments.episodes import run_episodes  # the pool imports this module: import it late
-
     jobs = [(task, seed) for task in tasks for seed in split_seeds("val", n_episodes)]
 
     def scorer(policy) -> tuple[float, float]:

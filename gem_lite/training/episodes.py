@@ -16,7 +16,7 @@ import torch
 from ..errors import InputError
 from ..sim.env import Environment
 from ..sim.rollout import run_episode
-from ..training.agent import load_agent
+from .agent import load_agent
 
 _worker: dict = {}  # this process's agent and environment, set by ``_start``
 
