@@ -59,9 +59,11 @@ def test_table_i_has_every_variant_for_every_model_and_demos():
 
 def test_tables_iii_and_v_and_the_priority_order():
     iii = table_entries(3)
-    assert len(iii) == 12 and {e.demos for e in iii} == {10, 100}
+    assert len(iii) == 13 and {e.demos for e in iii} == {10, 100}
     assert {e.row for e in iii} == {"none", "no-relevancy", "no-multiview-relevancy", "no-visual-relevancy",
-                                    "no-steerable-kernel", "no-language-kernel"}
+                                    "no-steerable-kernel", "no-language-kernel", "no-steerable-pick-kernel"}
+    kit = next(e for e in iii if e.row == "no-steerable-pick-kernel")  # the kit's own row: 10 demos, no paper score
+    assert kit.demos == 10 and set(kit.paper.values()) == {None}
     steer = next(e for e in iii if e.row == "no-steerable-kernel")
     assert steer.paper == {"stack-block-pyramid-seq-seen-colors": 7.7, "stack-block-pyramid-seq-unseen-colors": 1.7}
     assert steer.paper_demos == 100
@@ -75,7 +77,7 @@ def test_tables_iii_and_v_and_the_priority_order():
     assert [c.model for c in table_cells(1, 1)] == ["gem"] * 9 and {c.demos for c in table_cells(1, 1)} == {10}
     assert {c.model for c in table_cells(1, 2)} == {"gem", "transporter-lan", "cliport"}
     assert len(table_cells(1, 2)) == 27 and len(table_cells(1, 3)) == 28
-    assert table_cells(3, 1) == [full] and len(table_cells(3, 4)) == 6
+    assert table_cells(3, 1) == [full] and len(table_cells(3, 4)) == 7  # the full model, five ablations, the kit row
     with pytest.raises(ValueError, match="Tables 1, 3, 5"):
         table_entries(2)
 
@@ -433,7 +435,9 @@ def test_the_claims_are_checked_on_the_measured_cells(tmp_path):
     assert ": does not hold" in claim(tmp_path, "- Table III, no-relevancy")
     write_scores(tmp_path, 3, "no-steerable-kernel", pyramid, {full: 0.1, gone: 0.5})  # seen only
     assert ": does not hold" in claim(tmp_path, "- Table III, no-steerable-kernel")
-    assert claim(tmp_path, "- Table III, no-steerable-kernel").endswith("(`Ablation.no_steerable_kernel`).")
+    assert "(`Ablation.no_steerable_kernel`)" in claim(tmp_path, "- Table III, no-steerable-kernel")
+    write_scores(tmp_path, 3, "no-steerable-pick-kernel", pyramid, {full: 0.1, gone: 0.1})  # the kit's row: not the claim's
+    assert ": does not hold (seen 90.0 -> 10.0, unseen 80.0 -> 50.0)" in claim(tmp_path, "- Table III, no-steerable-kernel")
 
     write_scores(tmp_path, 5, "gem 1 views", bowl, {SEEN: 0.9, UNSEEN: 0.5})  # 3 views (Table I's cell): 100 / 80
     assert ": holds (3 -> 1: seen +10.0 lost, unseen +30.0 lost)" in claim(tmp_path, "- Table V, GEM with 1 view")
@@ -464,7 +468,7 @@ def test_the_command_lists_cells_and_refuses_a_missing_table(capsys):
 
     assert main(["benchmark", "--table", "3", "--only-priority", "4", "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "6 cells of Table 3" in out and "no-steerable-kernel" in out and "_d100_" not in out
+    assert "7 cells of Table 3" in out and "no-steerable-kernel" in out and "_d100_" not in out
     assert main(["benchmark"]) == 2
     assert "give --table 1, 3 or 5" in capsys.readouterr().err
 

@@ -106,10 +106,14 @@ def test_relevancy_gates_the_map_unless_ablated():
 
 
 def test_kernel_ablations():
-    _, text, _, _ = inputs(2)
-    steer_off, _ = models(Ablation(no_steerable_kernel=True))
-    stack = steer_off.kernel(text)
-    assert torch.equal(stack[:, 0], stack[:, 3])  # n unrotated copies
+    rgbd, text, _, uv = inputs(2)
+    with torch.no_grad():
+        for ablation, pick_steered, place_steered in ((Ablation(), True, True),  # control: both turn
+                                                      (Ablation(no_steerable_kernel=True), False, False),
+                                                      (Ablation(no_steerable_pick_kernel=True), False, True)):
+            pick, place = models(ablation)
+            for stack, steered in ((pick.kernel(text), pick_steered), (place.kernel(rgbd, text, uv), place_steered)):
+                assert torch.equal(stack[:, 0], stack[:, 3]) != steered, ablation  # n unrotated copies or not
     static, _ = models(Ablation(no_language_kernel=True))
     k = static.kernel(text)
     assert torch.equal(k[0], k[1])  # the same kernel whatever the instruction

@@ -205,11 +205,17 @@ def _table_i() -> list[Entry]:
     return entries
 
 
+KIT_ABLATIONS = ("no-steerable-pick-kernel",)
+"""Table III rows of the kit alone (``models.Ablation``), at 10 demos, after the paper's rows."""
+
+
 def _table_iii() -> list[Entry]:
     train, evals = task_variants()[PYRAMID]
+    kit = {ablation: (None, None) for ablation in KIT_ABLATIONS}
     return [Entry(3, ablation, demos, Cell((train,), evals, "gem", demos, ablation), dict(zip(evals, scores)),
                   TABLE_III_DEMOS, _priority(3, ablation, demos))
-            for demos in (10, TABLE_III_DEMOS) for ablation, scores in TABLE_III.items()]
+            for demos in (10, TABLE_III_DEMOS)
+            for ablation, scores in (TABLE_III | kit if demos == 10 else TABLE_III).items()]
 
 
 def _table_v() -> list[Entry]:

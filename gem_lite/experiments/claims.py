@@ -71,9 +71,10 @@ def _verdict(holds: bool) -> str:
 
 SWITCHES = {"no-relevancy": "The kit's switch: neither module multiplies its features by R "
                             "(`Ablation.no_relevancy`).",
-            "no-steerable-kernel": "The kit's switch: the pick kernel psi(l) is copied, not rotated, so every "
-                                   "pick has yaw 0; the place kernels still turn, and the place yaw is relative "
-                                   "to the pick's (`Ablation.no_steerable_kernel`)."}
+            "no-steerable-kernel": "The kit's switch: neither the pick kernel psi(l) nor the place kernel is "
+                                   "rotated, so every pick has yaw 0 and every place turns the held object by 0 "
+                                   "(`Ablation.no_steerable_kernel`); the table's no-steerable-pick-kernel row "
+                                   "copies the pick kernel only, and the place kernels still turn."}
 """What each Table III switch turns off here (``models.ablations``), said beside its verdict, since the paper
 does not say how far its rows reach."""
 

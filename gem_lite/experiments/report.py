@@ -114,7 +114,7 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
             interval = f"{ours[1]:.1f} - {ours[2]:.1f}" if ours else "-"
             diff = f"{ours[0] - paper:+.1f}" if ours and paper is not None else "-"
             lines.append(f"| {r['variant']} | {_row_label(e)} | {_fmt(ours[0]) if ours else 'not run'} | {interval} | "
-                         f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {e.paper_demos} | {diff} |")
+                         f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {'-' if paper is None else e.paper_demos} | {diff} |")
     return lines
 
 

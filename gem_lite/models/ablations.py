@@ -3,7 +3,7 @@
 Each field names its Table III row. Two kinds:
 
 * model switches, read by ``PickModule`` / ``PlaceModule``: ``no_relevancy``,
-  ``no_steerable_kernel``, ``no_language_kernel``;
+  ``no_steerable_kernel``, ``no_steerable_pick_kernel``, ``no_language_kernel``;
 * relevancy-input switches, read by whoever computes the relevancy maps (``relevancy_views`` and
   ``use_visual_relevancy`` say which map to hand the model); the model itself is unchanged.
 
@@ -29,8 +29,14 @@ class Ablation(ConfigBase):
     no_visual_relevancy: bool = False
     """Table III "w.o Visual Relevancy Map": R is the textual map only, no crop database (relevancy code)."""
     no_steerable_kernel: bool = False
-    """Table III "w.o Steerable Kernel": the pick kernel psi(l) is copied n times, not rotated, so
-    all n angle channels are equal (the stack no longer satisfies Eq. 6; the pick angle is lost)."""
+    """Table III "w.o Steerable Kernel": neither module steers its kernel. The pick kernel psi(l) and
+    the place kernel (psi of the pick window) are each copied n times, not rotated, so all n angle
+    channels of both maps are equal (Eqs. 4 and 5 no longer hold; every pick has yaw 0 and every place
+    turns the held object by 0)."""
+    no_steerable_pick_kernel: bool = False
+    """Not in the paper: only the pick kernel is copied, not rotated; the place kernels still turn,
+    so the place yaw (relative to the pick's) can still line the object up. The kit's first reading
+    of the Table III row, kept because it was measured (``results/README.md``)."""
     no_language_kernel: bool = False
     """Table III "w.o Lan-cond Kernel": the pick kernel is one learned static (C, k, k) kernel,
     rotated as usual, instead of psi(l)."""
@@ -44,6 +50,16 @@ class Ablation(ConfigBase):
     def use_visual_relevancy(self) -> bool:
         """Whether the relevancy code fuses the visual (crop-database) map into R."""
         return not self.no_visual_relevancy
+
+    @property
+    def steers_pick(self) -> bool:
+        """Whether the pick kernel stack is psi(l) rotated n times (Sec. III-B) or n copies."""
+        return not (self.no_steerable_kernel or self.no_steerable_pick_kernel)
+
+    @property
+    def steers_place(self) -> bool:
+        """Whether the place kernel stack is the pick window's psi rotated n times or n copies."""
+        return not self.no_steerable_kernel
 
     @property
     def multiplies_relevancy(self) -> bool:

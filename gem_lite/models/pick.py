@@ -60,7 +60,7 @@ class PickConfig(ConfigBase):
     correlation: str = "auto"
     """"conv2d", "fft" or "auto" (FFT from k = 17 up, ``rotation.FFT_FROM_KERNEL``)."""
     ablation: Ablation = field(default_factory=Ablation)
-    """Table III switches; this module reads no_relevancy, no_steerable_kernel, no_language_kernel."""
+    """Table III switches; this module reads no_relevancy, steers_pick, no_language_kernel."""
 
 
 class PickModule(nn.Module):
@@ -71,7 +71,7 @@ class PickModule(nn.Module):
         self.config = c = config or PickConfig()
         self.unet = UNet(4, c.feature_channels, c.unet_widths, c.text_dim, c.text_channels, c.map_stride)
         self.kappa = SteerableKernel(c.text_dim, c.feature_channels, c.kernel_size, c.n_rotations,
-                                     c.kernel_hidden, rotate=not c.ablation.no_steerable_kernel,
+                                     c.kernel_hidden, rotate=c.ablation.steers_pick,
                                      language=not c.ablation.no_language_kernel,
                                      interpolation=c.interpolation)
 

@@ -43,6 +43,7 @@ from . import rotation
 from .ablations import Ablation
 from .core import check_inputs, feature_pixel, gate_by_relevancy, to_action_grid
 from .rotation import check_kernel_size, check_n_rotations, soft_disk_mask
+from .steerable_kernel import steerable_kernel
 from .unet import UNet
 
 
@@ -73,7 +74,7 @@ class PlaceConfig(ConfigBase):
     correlation: str = "auto"
     """"conv2d", "fft" or "auto" (FFT from k = 17)."""
     ablation: Ablation = field(default_factory=Ablation)
-    """Table III switches; this module reads no_relevancy (the kernel switches are pick-only)."""
+    """Table III switches; this module reads no_relevancy and steers_place."""
 
 
 def crop_margin(k: int) -> int:
@@ -96,12 +97,15 @@ def crop_windows(x: torch.Tensor, centres: torch.Tensor, size: int) -> torch.Ten
     return torch.stack([padded[b, :, u:u + size, v:v + size] for b, (u, v) in enumerate(centres.tolist())])
 
 
-def steer_window(window: torch.Tensor, k: int, n: int, mode: str = "bicubic") -> torch.Tensor:
+def steer_window(window: torch.Tensor, k: int, n: int, mode: str = "bicubic", rotate: bool = True) -> torch.Tensor:
     """(B, C, k + 2e, k + 2e) window -> (B, n, C, k, k): bin i = the window rotated by 2 pi i / n,
-    centre-cropped to k, times the soft disk (bin i + n/4 = rot90 of bin i, exactly)."""
+    centre-cropped to k, times the soft disk (bin i + n/4 = rot90 of bin i, exactly). rotate=False
+    (the "w.o Steerable Kernel" ablation): n copies of the unrotated crop."""
     extra = crop_margin(k)
     if window.shape[-1] != k + 2 * extra or window.shape[-2] != k + 2 * extra:
         raise InputError(f"window must be {k + 2 * extra} cells square for k = {k}, got {tuple(window.shape[-2:])}")
+    if not rotate:
+        return steerable_kernel(window[..., extra:extra + k, extra:extra + k], n, rotate=False)
     stack = rotation.rotation_stack(window, n, mode=mode)  # (B, n, C, big, big)
     stack = stack[..., extra:extra + k, extra:extra + k]  # (B, n, C, k, k)
     return stack * soft_disk_mask(k, device=window.device, dtype=window.dtype)
@@ -180,7 +184,8 @@ class PlaceModule(nn.Module):
         c = self.config
         check_inputs(rgbd, text, None, c.text_dim, self.query_net.downsampling)
         window = crop_windows(rgbd, pick_uv.long(), self.window_px)  # (B, 4, P, P)
-        return steer_window(c4_average(self.query_net, window, text), c.crop_size, c.n_rotations, c.interpolation)
+        psi = c4_average(self.query_net, window, text)  # (B, C, k + 2e, k + 2e)
+        return steer_window(psi, c.crop_size, c.n_rotations, c.interpolation, c.ablation.steers_place)
 
     def kernel_from_query(self, query: torch.Tensor, pick_uv: torch.Tensor) -> torch.Tensor:
         """The steering half of ``kernel`` on a given (B, C, h, w) query feature map: crop the window
