@@ -179,6 +179,11 @@ def test_a_cell_writes_one_complete_record(tiny, env):
     assert len(demos) == 3 and min(demos) > 0
     assert record["collect"]["demos_cpu_s"] == pytest.approx(sum(demos))
     assert sum(demos) <= record["collect"]["cpu_s"]
+    # a corrupt episode among them is skipped, as training skips it, not read (it raised at the record)
+    broken = root / "data-with-corrupt"
+    shutil.copytree(root / "data", broken)
+    (broken / f"{SEEN}-train" / "000001.json").write_text("{truncated")
+    assert runner.demos_cpu_s(cell, broken) == pytest.approx(sum(demos))
     # the views option reached the checkpoint: the agent's relevancy reads the front and left views
     agent = load_agent(root / "work" / cell.train_name / "model.ckpt")
     obs, _ = env.reset(SEEN, 10001, "test")

@@ -82,13 +82,22 @@ def prepare_data(cells: list[Cell], data_dir: str | Path, progress: bool = False
 
 def demos_cpu_s(cell: Cell, data_dir: str | Path) -> float | None:
     """CPU seconds that collecting the cell's train and val demos cost (their episodes' ``collect_cpu_s``),
-    None when one of them predates that field."""
+    None when one of them predates that field. The demos are those training read: the first by seed
+    of the episodes that can be read (``training.run.training_demos`` skips a corrupt one, so must this)."""
     costs = []
     for task in cell.train_tasks:
         for split, n in (("train", cell.demos), ("val", cell.val_demos)):
-            paths = list_episodes(episode_dir(data_dir, task, split))[:n]
-            costs += [json.loads(path.read_text()).get("collect_cpu_s") for path in paths]
+            metas = [m for m in map(_readable_meta, list_episodes(episode_dir(data_dir, task, split))) if m]
+            costs += [m.get("collect_cpu_s") for m in sorted(metas, key=lambda m: m["seed"])[:n]]
     return None if None in costs else float(sum(costs))
+
+
+def _readable_meta(path: Path) -> dict | None:
+    """An episode's JSON, or None when it cannot be parsed (a corrupt episode)."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def git_commit() -> str:
