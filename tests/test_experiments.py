@@ -344,6 +344,8 @@ def test_the_page_puts_ours_next_to_the_paper_and_is_reproducible(tmp_path):
     assert "| 1 | 84 | 1 | 83 | 0.2 |" in text  # Table I: one cell run, 660 + 24 CPU seconds
     assert "`gem-lite benchmark --table 1 --only-priority 1 --workers 2`" in text
     assert f"| {SEEN} | GEM, 1 view | not run |" in text and f"| {SEEN} | GEM, 2 views | not run |" in text
+    assert "for 800 steps, the budget of one single-task cell: about 89 steps per task." in text  # 800 / 9 tasks
+    assert "mean val score" not in text  # GEM-multi not run: no curve
     synthetic_records(tmp_path, [1.0, 0.0, 1.0, 0.0])
     assert report_markdown({p.stem: json.loads(p.read_text()) for p in (tmp_path / "cells").glob("*.json")}) != text
 
@@ -466,6 +468,9 @@ def test_the_committed_page_is_what_the_committed_records_give(tmp_path):
             shutil.copytree(committed / records, tmp_path / records)
     assert write_report(tmp_path).read_bytes() == (committed / "README.md").read_bytes(), \
         "results/README.md is stale: regenerate it with gem-lite benchmark --report"
+    multi = next(json.loads(p.read_text()) for p in (tmp_path / "cells").glob("gem_multi9_d10_*.json"))
+    curve = ", ".join(f"{c['score']:.1f} at {c['step']}" for c in multi["train"]["selection"]["curve"])
+    assert f"checkpoint selection): {curve}." in (committed / "README.md").read_text()  # GEM-multi's val curve
 
 
 def test_the_command_lists_cells_and_refuses_a_missing_table(capsys):

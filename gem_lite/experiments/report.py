@@ -353,6 +353,21 @@ def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
     return lines
 
 
+def gem_multi_budget(records: dict[str, dict]) -> str:
+    """Table I's note on GEM-multi's training budget, with its val curve where it was measured."""
+    cell = next(e.cell for e in table_entries(1) if e.row == "gem-multi" and e.demos == 10)
+    n = len(cell.train_tasks)
+    text = (f"GEM-multi trains one model on the {cell.demos} demos of each of {n} tasks, pooled, for {cell.steps} "
+            f"steps, the budget of one single-task cell: about {round(cell.steps / n)} steps per task. The budget was not "
+            "chosen on val seeds (the paper does not give its multi-task budget).")
+    record = record_of(records, cell)
+    if record is not None:
+        curve = ", ".join(f"{c['score']:.1f} at {c['step']}" for c in record["train"]["selection"]["curve"])
+        text += (f" Its 10-demo model's mean val score ({cell.select_episodes} val episodes per task, checkpoint "
+                 f"selection): {curve}.")
+    return text
+
+
 def report_markdown(records: dict[str, dict], multi: dict | None = None) -> str:
     commits = sorted({r["commit"] for r in records.values()})
     lines = ["# Results: the paper's tables as measured by the kit", "",
@@ -365,6 +380,8 @@ def report_markdown(records: dict[str, dict], multi: dict | None = None) -> str:
     lines += claims_markdown(records)
     for table in TABLES:
         lines += ["", f"## {TITLES[table]}", "", f"![{TITLES[table]}](table{table}.png)"]
+        if table == 1:
+            lines += ["", gem_multi_budget(records)]
         if table == 5:
             other = ", ".join(f"{v} view{'s' * (v > 1)} {s[0]:.1f} / {s[1]:.1f}" for (m, v), s in TABLE_V.items()
                               if m == "cliport" and v != 3)
