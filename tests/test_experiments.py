@@ -443,8 +443,9 @@ def test_the_claims_are_checked_on_the_measured_cells(tmp_path):
     write_scores(tmp_path, 3, "no-steerable-kernel", pyramid, {full: 0.1, gone: 0.5})  # seen only
     assert ": does not hold" in claim(tmp_path, "- Table III, no-steerable-kernel")
     assert "(`Ablation.no_steerable_kernel`)" in claim(tmp_path, "- Table III, no-steerable-kernel")
-    write_scores(tmp_path, 3, "no-steerable-pick-kernel", pyramid, {full: 0.1, gone: 0.1})  # the kit's row: not the claim's
-    assert ": does not hold (seen 90.0 -> 10.0, unseen 80.0 -> 50.0)" in claim(tmp_path, "- Table III, no-steerable-kernel")
+    write_scores(tmp_path, 3, "no-steerable-pick-kernel", pyramid, {full: 0.1, gone: 0.1})  # the kit's row...
+    steer = claim(tmp_path, "- Table III, no-steerable-kernel")
+    assert ": does not hold (seen 90.0 -> 10.0, unseen 80.0 -> 50.0)" in steer  # ...does not enter the claim
 
     write_scores(tmp_path, 5, "gem 1 views", bowl, {SEEN: 0.9, UNSEEN: 0.5})  # 3 views (Table I's cell): 100 / 80
     assert ": holds (3 -> 1: seen +10.0 lost, unseen +30.0 lost)" in claim(tmp_path, "- Table V, GEM with 1 view")

@@ -113,8 +113,9 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
             ours, paper = r["ours"], r["paper"]
             interval = f"{ours[1]:.1f} - {ours[2]:.1f}" if ours else "-"
             diff = f"{ours[0] - paper:+.1f}" if ours and paper is not None else "-"
+            paper_demos = "-" if paper is None else e.paper_demos
             lines.append(f"| {r['variant']} | {_row_label(e)} | {_fmt(ours[0]) if ours else 'not run'} | {interval} | "
-                         f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {'-' if paper is None else e.paper_demos} | {diff} |")
+                         f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {paper_demos} | {diff} |")
     return lines
 
 
@@ -358,8 +359,8 @@ def gem_multi_budget(records: dict[str, dict]) -> str:
     cell = next(e.cell for e in table_entries(1) if e.row == "gem-multi" and e.demos == 10)
     n = len(cell.train_tasks)
     text = (f"GEM-multi trains one model on the {cell.demos} demos of each of {n} tasks, pooled, for {cell.steps} "
-            f"steps, the budget of one single-task cell: about {round(cell.steps / n)} steps per task. The budget was not "
-            "chosen on val seeds (the paper does not give its multi-task budget).")
+            f"steps, the budget of one single-task cell: about {round(cell.steps / n)} steps per task. The budget "
+            "was not chosen on val seeds (the paper does not give its multi-task budget).")
     record = record_of(records, cell)
     if record is not None:
         curve = ", ".join(f"{c['score']:.1f} at {c['step']}" for c in record["train"]["selection"]["curve"])
