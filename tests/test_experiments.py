@@ -472,6 +472,7 @@ def test_the_committed_page_is_what_the_committed_records_give(tmp_path):
     multi = next(json.loads(p.read_text()) for p in (tmp_path / "cells").glob("gem_multi9_d10_*.json"))
     curve = ", ".join(f"{c['score']:.1f} at {c['step']}" for c in multi["train"]["selection"]["curve"])
     assert f"checkpoint selection): {curve}." in (committed / "README.md").read_text()  # GEM-multi's val curve
+    assert "| -0.0 |" not in (committed / "README.md").read_text()  # no-steerable-kernel unseen: 1.67 vs 1.7
 
 
 def test_the_command_lists_cells_and_refuses_a_missing_table(capsys):

@@ -112,7 +112,7 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
                 continue
             ours, paper = r["ours"], r["paper"]
             interval = f"{ours[1]:.1f} - {ours[2]:.1f}" if ours else "-"
-            diff = f"{ours[0] - paper:+.1f}" if ours and paper is not None else "-"
+            diff = f"{round(ours[0] - paper, 1) + 0.0:+.1f}" if ours and paper is not None else "-"  # no "-0.0"
             paper_demos = "-" if paper is None else e.paper_demos
             lines.append(f"| {r['variant']} | {_row_label(e)} | {_fmt(ours[0]) if ours else 'not run'} | {interval} | "
                          f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {paper_demos} | {diff} |")
