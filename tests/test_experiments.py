@@ -2,6 +2,7 @@
 the local pool and submitit's local mode, and the results page (byte for byte from the records)."""
 import copy
 import json
+import re
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -469,9 +470,11 @@ def test_the_committed_page_is_what_the_committed_records_give(tmp_path):
             shutil.copytree(committed / records, tmp_path / records)
     assert write_report(tmp_path).read_bytes() == (committed / "README.md").read_bytes(), \
         "results/README.md is stale: regenerate it with gem-lite benchmark --report"
+    # GEM-multi's val curve on the page, read back as numbers, is its record's
     multi = next(json.loads(p.read_text()) for p in (tmp_path / "cells").glob("gem_multi9_d10_*.json"))
-    curve = ", ".join(f"{c['score']:.1f} at {c['step']}" for c in multi["train"]["selection"]["curve"])
-    assert f"checkpoint selection): {curve}." in (committed / "README.md").read_text()  # GEM-multi's val curve
+    shown = re.search(r"checkpoint selection\): (.*?)\.\n", (committed / "README.md").read_text()).group(1)
+    pairs = [tuple(map(float, point.split(" at "))) for point in shown.split(", ")]
+    assert pairs == [(pytest.approx(c["score"], abs=0.05), c["step"]) for c in multi["train"]["selection"]["curve"]]
     assert "| -0.0 |" not in (committed / "README.md").read_text()  # no-steerable-kernel unseen: 1.67 vs 1.7
 
 
