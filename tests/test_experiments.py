@@ -4,6 +4,8 @@ import copy
 import json
 import re
 import shutil
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +15,7 @@ import torch
 from gem_lite.training import episodes as episodes_module
 from gem_lite.experiments import runner
 from gem_lite.clip.backends import DEFAULT_BACKEND
-from gem_lite.experiments.cells import Cell, record_of, table_cells, table_entries
+from gem_lite.experiments.cells import Cell, multi_cell, record_of, table_cells, table_entries
 from gem_lite.experiments.claims import claims_markdown
 from gem_lite.training.episodes import run_episodes
 from gem_lite.experiments.pool import run_local, run_submitit, submitit_executor
@@ -48,6 +50,7 @@ def test_table_i_has_every_variant_for_every_model_and_demos():
             assert {v for e in mine for v in e.cell.eval_tasks} == kit_variants(), (demos, row)
     multi = next(e.cell for e in entries if e.row == "gem-multi")
     assert len(multi.train_tasks) == len(TASKS) and {"packing-shapes", "align-rope"} < set(multi.train_tasks)
+    assert (multi.steps, multi.select_every) == (800, 200)  # kept on val over 9 x 800 (choose_multi_budget.py)
     assert sum(t.endswith("-seen-colors") for t in multi.train_tasks) == len(TASKS) - 2
     # paper numbers: the 14 shared cases have one, the kit's mug task has none
     gem10 = {v: s for e in entries if e.row == "gem" and e.demos == 10 for v, s in e.paper.items()}
@@ -253,6 +256,21 @@ def test_two_workers_give_the_same_episodes_as_one(tiny):
     assert one[0]["actions"] != one[1]["actions"]  # control: the actions say which episode it was
 
 
+def test_a_script_that_starts_workers_unguarded_is_refused_before_any_work(tmp_path):
+    # each worker imports the script as it starts: an unguarded call would run the whole job in every worker
+    call = "run_local([], 'results', 'data', workers=2)"
+    scripts = {"unguarded.py": f"{call}\nprint('ran')\n",
+               "guarded.py": f"if __name__ == '__main__':\n    {call}\n    print('ran')\n"}
+    runs = {}
+    for name, body in scripts.items():
+        (tmp_path / name).write_text(f"from gem_lite.experiments.pool import run_local\n{body}")
+        runs[name] = subprocess.run([sys.executable, name], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert runs["guarded.py"].returncode == 0 and runs["guarded.py"].stdout == "ran\n"
+    refused = runs["unguarded.py"]
+    assert refused.returncode != 0 and "ran" not in refused.stdout
+    assert "imports" in refused.stderr and "line 2" in refused.stderr and 'if __name__ == "__main__":' in refused.stderr
+
+
 def noisy(policy, scale: float, seed: int = 0):
     """A copy of ``policy`` with Gaussian noise of ``scale`` x each weight tensor's spread."""
     policy = copy.deepcopy(policy)
@@ -403,6 +421,9 @@ def test_the_budget_prices_training_by_the_cells_crop():
     both = estimate_cpu_s(cell, [other, mine])
     assert both == estimate_cpu_s(cell, [mine])  # the other crop's training cost is left out
     assert both - estimate_cpu_s(cell, [other]) == pytest.approx(600.0)  # alone, it is still used
+    # at 20 demos, measured only at 10: that training plus 1 s of relevancy per observation it lacks
+    twenty = next(c for c in table_cells(1) if c.train_tasks == (SEEN,) and c.model == "gem" and c.demos == 20)
+    assert estimate_cpu_s(twenty, [mine]) - estimate_cpu_s(cell, [mine]) == pytest.approx(10 * 3 * 1.0)  # 3-step task
 
 
 def write_scores(results: Path, table: int, row: str, family: str, rewards: dict[str, float]) -> None:
@@ -471,7 +492,7 @@ def test_the_committed_page_is_what_the_committed_records_give(tmp_path):
     assert write_report(tmp_path).read_bytes() == (committed / "README.md").read_bytes(), \
         "results/README.md is stale: regenerate it with gem-lite benchmark --report"
     # GEM-multi's val curve on the page, read back as numbers, is its record's
-    multi = next(json.loads(p.read_text()) for p in (tmp_path / "cells").glob("gem_multi9_d10_*.json"))
+    multi = json.loads((tmp_path / "cells" / f"{multi_cell(10).name}.json").read_text())
     shown = re.search(r"checkpoint selection\): (.*?)\.\n", (committed / "README.md").read_text()).group(1)
     pairs = [tuple(map(float, point.split(" at "))) for point in shown.split(", ")]
     assert pairs == [(pytest.approx(c["score"], abs=0.05), c["step"]) for c in multi["train"]["selection"]["curve"]]

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..config import ConfigBase
 from ..errors import InputError
@@ -188,10 +188,19 @@ def _priority(table: int, row: str, demos: int) -> int:
     return 4 if table == 3 else 5
 
 
+def multi_cell(demos: int, steps: int = TrainConfig.steps, split: str = "test", episodes: int = 50) -> Cell:
+    """GEM-multi at ``demos``: one model on every task's demos, scored on every variant, trained for
+    ``steps`` in all with the kept checkpoint chosen on val at every quarter of them. Table I's budget
+    is one single-task cell's 800 steps, kept on val seeds over a single-task cell's steps for each
+    task (9 x 800; ``benchmarks/choose_multi_budget.py``)."""
+    variants = task_variants()
+    return Cell(tuple(train for train, _ in variants.values()),
+                tuple(v for _, evals in variants.values() for v in evals), demos=demos, steps=steps,
+                select_every=steps // 4, split=split, episodes=episodes)
+
+
 def _table_i() -> list[Entry]:
     variants = task_variants()
-    multi = Cell(tuple(train for train, _ in variants.values()),
-                 tuple(v for _, evals in variants.values() for v in evals))
     entries = []
     for i, demos in enumerate(TABLE_I_DEMOS):
         for model in ("gem", "transporter-lan", "cliport"):
@@ -199,7 +208,7 @@ def _table_i() -> list[Entry]:
                 cell = Cell((train,), evals, model, demos)
                 paper = {v: TABLE_I[(v, model)][i] if (v, model) in TABLE_I else None for v in evals}
                 entries.append(Entry(1, model, demos, cell, paper, demos, _priority(1, model, demos)))
-        cell = Cell(multi.train_tasks, multi.eval_tasks, demos=demos)
+        cell = multi_cell(demos)
         paper = {v: TABLE_I[(v, "gem-multi")][i] if (v, "gem-multi") in TABLE_I else None for v in cell.eval_tasks}
         entries.append(Entry(1, "gem-multi", demos, cell, paper, demos, _priority(1, "gem-multi", demos)))
     return entries
@@ -265,5 +274,5 @@ def table_cells(table: int, max_priority: int | None = None) -> list[Cell]:
     return sorted(cells, key=lambda c: best[c])
 
 
-__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "priorities", "record_of", "sample_efficiency_cells",
+__all__ = ["Cell", "Entry", "MODEL_NAMES", "TABLES", "multi_cell", "priorities", "record_of", "sample_efficiency_cells",
            "table_cells", "table_entries", "task_variants"]

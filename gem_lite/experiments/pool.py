@@ -22,6 +22,7 @@ from pathlib import Path
 import torch
 
 from ..errors import MissingError
+from ..training.episodes import refuse_unguarded_script
 from .cells import Cell
 from .runner import DEFAULT_WORK, finished_record, prepare_data, run_cell
 
@@ -44,6 +45,8 @@ def run_local(cells: list[Cell], results_dir, data_dir, jobs: int = 1, workers: 
               work_dir=DEFAULT_WORK, progress: bool = False) -> list[dict]:
     """Cells ``jobs`` at a time in spawned processes (``jobs=1``: one after the other, here),
     each training with cores / jobs torch threads and evaluating with ``workers`` processes."""
+    if jobs > 1 or workers > 1:
+        refuse_unguarded_script(f"run_local(jobs={jobs}, workers={workers})")
     prepare_data(_unfinished(cells, results_dir), data_dir, progress)
     if jobs == 1:
         return [run_cell(c, results_dir, data_dir, workers, work_dir, progress) for c in cells]

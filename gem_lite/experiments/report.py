@@ -20,7 +20,7 @@ from ..clip.backends import DEFAULT_BACKEND
 from ..io import atomic_write_bytes
 from ..training.run import TrainSpec
 from .paper import TABLE_V
-from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, measured_with, protocol_of, record_of,
+from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, measured_with, multi_cell, protocol_of, record_of,
                     sample_efficiency_cells, table_cells, table_entries)
 from .claims import claims_markdown
 from .multi_table import load_multi_table
@@ -183,20 +183,26 @@ def _step_cpu_s(model: str, task: str, records: list[dict]) -> float:
 
 def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
     """CPU seconds a cell not run yet should take. Training: the median of the measured cells of the
-    same model, demos, steps and tasks (else number of tasks), with the cell's CLIP and place crop
-    where one was measured; else the README's prior per model plus the relevancy of every demo
+    same model, steps and tasks (else number of tasks), with the cell's CLIP and place crop where one
+    was measured; of the same demos where measured, else of other demos plus the relevancy of the
+    demo observations they lack; else the README's prior per model plus the relevancy of every demo
     observation. Evaluation: episodes x steps per episode x CPU per step of the model on each task
     (``_step_cpu_s``)."""
-    like = [r for r in records if (r["cell"]["model"], r["cell"]["demos"], r["cell"]["steps"], len(r["cell"]["train_tasks"]))
-            == (cell.model, cell.demos, cell.steps, len(cell.train_tasks))]
+    like = [r for r in records if (r["cell"]["model"], r["cell"]["steps"], len(r["cell"]["train_tasks"]))
+            == (cell.model, cell.steps, len(cell.train_tasks))]
     like = [r for r in like if tuple(r["cell"]["train_tasks"]) == cell.train_tasks] or like
     like = [r for r in like if protocol_of(r["cell"]) == protocol_of(cell.to_dict())] or like
+    like = [r for r in like if r["cell"]["demos"] == cell.demos] or like
+
+    def observations(demos: int) -> float:  # demo and val-demo observations, each one relevancy call
+        return sum(demos * _steps(t, records) for t in cell.train_tasks)
+
     if like:
-        train_s = median(collect_cpu_s(r) + r["train"]["cpu_s"] for r in like)
+        train_s = median(collect_cpu_s(r) + r["train"]["cpu_s"]
+                         + PRIOR_OBS_CPU_S[cell.model] * observations(cell.demos - r["cell"]["demos"]) for r in like)
     else:
-        observations = sum((cell.demos + cell.val_demos) * _steps(t, records) for t in cell.train_tasks)
         train_s = (PRIOR_TRAIN_CPU_S[cell.model] * cell.steps / 800 * len(cell.train_tasks)
-                   + PRIOR_OBS_CPU_S[cell.model] * observations)
+                   + PRIOR_OBS_CPU_S[cell.model] * observations(cell.demos + cell.val_demos))
     return train_s + sum(_step_cpu_s(cell.model, t, records) * cell.episodes * _steps(t, records)
                          for t in cell.eval_tasks)
 
@@ -206,8 +212,9 @@ def budget_markdown(records: dict[str, dict]) -> list[str]:
     lines = ["", "## Budget plan", "",
              "CPU hours per table: measured (collect + train + evaluation CPU of the records) for the cells "
              "run, estimated for the rest (`report.estimate_cpu_s`: training as the median measured cell of the "
-             "same model, demos, steps and tasks, with the cell's CLIP and place crop where measured, else the "
-             "README's 10-demo figures plus 1 s of relevancy per demo observation; evaluation as episodes x steps "
+             "same model, steps and tasks, with the cell's CLIP and place crop where measured, of the same demos "
+             "or else of other demos plus 1 s of relevancy per demo observation they lack, else the README's "
+             "10-demo figures plus 1 s of relevancy per demo observation; evaluation as episodes x steps "
              "x CPU per step of the model on that task, measured where possible). A record's collect CPU is what "
              "its demos cost (their episodes' `collect_cpu_s`); a record of older demos counts only what its cell "
              "collected itself, none under `gem-lite benchmark`, which collects before the cells start (seconds "
@@ -356,11 +363,13 @@ def study_markdown(records: dict[str, dict], multi: dict | None) -> list[str]:
 
 def gem_multi_budget(records: dict[str, dict]) -> str:
     """Table I's note on GEM-multi's training budget, with its val curve where it was measured."""
-    cell = next(e.cell for e in table_entries(1) if e.row == "gem-multi" and e.demos == 10)
+    cell = multi_cell(10)
     n = len(cell.train_tasks)
     text = (f"GEM-multi trains one model on the {cell.demos} demos of each of {n} tasks, pooled, for {cell.steps} "
-            f"steps, the budget of one single-task cell: about {round(cell.steps / n)} steps per task. The budget "
-            "was not chosen on val seeds (the paper does not give its multi-task budget).")
+            f"steps, the budget of one single-task cell: about {round(cell.steps / n)} steps per task. The paper "
+            f"does not give its multi-task budget; this one was kept on val seeds over {n} x {cell.steps} steps, "
+            "a single-task cell's budget for each task (`benchmarks/choose_multi_budget.py`, records in "
+            "`results/recipe/cells/`).")
     record = record_of(records, cell)
     if record is not None:
         curve = ", ".join(f"{c['score']:.1f} at {c['step']}" for c in record["train"]["selection"]["curve"])

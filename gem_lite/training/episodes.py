@@ -7,7 +7,9 @@ agent; ``workers=1`` runs the same code in this process (no start-up cost).
 """
 from __future__ import annotations
 
+import ast
 import multiprocessing
+import sys
 import time
 from typing import Iterator
 
@@ -19,6 +21,31 @@ from ..sim.rollout import run_episode
 from .agent import load_agent
 
 _worker: dict = {}  # this process's agent and environment, set by ``_start``
+
+
+def refuse_unguarded_script(what: str) -> None:
+    """Raise InputError when ``what`` (work that starts worker processes) is called from the top
+    level of a script outside ``if __name__ == "__main__":``. Each worker imports the script as it
+    starts (forkserver and spawn do), so an unguarded call would run the whole job again inside every
+    worker, silently, at the cost of minutes of duplicated CPU before anything fails. Interactive
+    sessions and notebooks (no script file) pass."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    frame = sys._getframe(1)
+    while frame is not None and not (frame.f_code.co_name == "<module>" and frame.f_globals is vars(main)):
+        frame = frame.f_back
+    if frame is None or path is None or not path.endswith(".py"):
+        return
+    line = frame.f_lineno
+    with open(path, encoding="utf-8") as f:
+        tree = ast.parse(f.read())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test) and "__name__" in ast.unparse(node.test):
+            if node.body[0].lineno <= line <= node.body[-1].end_lineno:
+                return
+    raise InputError(f"{what} starts worker processes, and each of them imports {path}: its call at line {line} "
+                     "would run again in every worker. Put the script's top-level work under "
+                     "`if __name__ == \"__main__\":`, or use one worker")
 
 
 def _start(ckpt: str, agent=None) -> None:
@@ -48,6 +75,8 @@ def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1, split
     for task in dict.fromkeys(task for task, _ in jobs):
         agent.check_task(task)  # a wrong task fails here, not inside a worker
     jobs = [(task, seed, split) for task, seed in jobs]
+    if workers > 1:
+        refuse_unguarded_script(f"run_episodes(workers={workers})")
     if workers == 1:
         threads = torch.get_num_threads()
         _start(str(ckpt), agent)

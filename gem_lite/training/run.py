@@ -27,7 +27,7 @@ from ..sim.seeds import split_seeds
 from ..sim.tasks import make_task
 from ..sim.env import Environment
 from .agent import Agent, load_agent
-from .episodes import run_episodes
+from .episodes import refuse_unguarded_script, run_episodes
 from .data import examples_from_episodes, relevancy_config
 from .policies import make_policy
 from .trainer import TrainConfig, Trainer
@@ -107,6 +107,8 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
     out = Path(out)
     if workers < 1:  # before any slow work
         raise InputError(f"workers must be at least 1, got {workers} (--workers)")
+    if workers > 1:
+        refuse_unguarded_script(f"train(workers={workers})")
     if out.is_dir():
         raise InputError(f"--out {out} is a folder; give a checkpoint file path such as {out / 'gem.ckpt'}")
     backend = load_backend(spec.backend, device)  # before any slow work: an unavailable backend fails at once
