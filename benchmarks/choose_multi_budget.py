@@ -8,7 +8,7 @@ checkpoint scored on the first ``--episodes`` val seeds of every variant. The ca
 single-task cell's 800 steps in all (the budget Table I was first measured with), and a single-task
 cell's steps for each of the 9 tasks (9 x 800 = 7200), so every task's examples get the gradient
 steps of its own GEM cell. Prints one row per budget and the budget with the best mean; Table I's
-``multi_cell`` default is set to it by hand.
+``multi_cell`` default is set to it by hand (its docstring has the figures: 800 kept).
 
 A val cell shares its checkpoint with the test cell of the same training settings
 (``Cell.train_name``), so a budget already trained for Table I is not trained again. Records:

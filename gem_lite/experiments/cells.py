@@ -190,9 +190,14 @@ def _priority(table: int, row: str, demos: int) -> int:
 
 def multi_cell(demos: int, steps: int = TrainConfig.steps, split: str = "test", episodes: int = 50) -> Cell:
     """GEM-multi at ``demos``: one model on every task's demos, scored on every variant, trained for
-    ``steps`` in all with the kept checkpoint chosen on val at every quarter of them. Table I's budget
-    is one single-task cell's 800 steps, kept on val seeds over a single-task cell's steps for each
-    task (9 x 800; ``benchmarks/choose_multi_budget.py``)."""
+    ``steps`` in all with the kept checkpoint chosen on val at every quarter of them.
+
+    Table I's budget is one single-task cell's 800 steps, kept on val seeds over a single-task cell's
+    steps for each task (9 x 800 = 7200; ``benchmarks/choose_multi_budget.py``, record
+    ``results/recipe/cells/gem_multi9_d10_val_1a69e099.json``). The selection score (mean over the 9
+    tasks of 10 val episodes each) peaked at the 7200-step run's first check, 43.1 at step 1800 (then
+    41.5, 43.0, 39.2), below the 800-step run's 48.8 at step 800, while its val loss rose: with 10
+    demos per task, the longer run overfits."""
     variants = task_variants()
     return Cell(tuple(train for train, _ in variants.values()),
                 tuple(v for _, evals in variants.values() for v in evals), demos=demos, steps=steps,
