@@ -71,12 +71,12 @@ def run_episodes(ckpt: str, jobs: list[tuple[str, int]], workers: int = 1, split
         raise InputError(f"workers must be at least 1, got {workers}")
     if not jobs:
         return
+    if workers > 1:
+        refuse_unguarded_script(f"run_episodes(workers={workers})")
     agent = load_agent(ckpt)
     for task in dict.fromkeys(task for task, _ in jobs):
         agent.check_task(task)  # a wrong task fails here, not inside a worker
     jobs = [(task, seed, split) for task, seed in jobs]
-    if workers > 1:
-        refuse_unguarded_script(f"run_episodes(workers={workers})")
     if workers == 1:
         threads = torch.get_num_threads()
         _start(str(ckpt), agent)
