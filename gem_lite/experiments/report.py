@@ -194,7 +194,7 @@ def estimate_cpu_s(cell: Cell, records: list[dict]) -> float:
     like = [r for r in like if protocol_of(r["cell"]) == protocol_of(cell.to_dict())] or like
     like = [r for r in like if r["cell"]["demos"] == cell.demos] or like
 
-    def observations(demos: int) -> float:  # demo and val-demo observations, each one relevancy call
+    def observations(demos: int) -> float:  # of `demos` demos per train task, each one relevancy call
         return sum(demos * _steps(t, records) for t in cell.train_tasks)
 
     if like:
