@@ -64,20 +64,21 @@ VARIANTS = {
     "no smoothing": dict(smooth_sigma=0.0),
     "smoothing sigma=3": dict(smooth_sigma=3.0),
     "smoothing sigma=8": dict(smooth_sigma=8.0),
-    "top-down p=24": dict(patch_size=24),
+    "top-down p=32": dict(patch_size=32),
     "top-down p=40": dict(patch_size=40),
     "w=0.6": dict(text_visual_ratio=0.6),
     "w=1 (textual only)": dict(text_visual_ratio=1.0),
     "tau=0.975": dict(retrieval_threshold=0.975),
     "tau=0.99": dict(retrieval_threshold=0.99),
-    "views p=24 s=16": dict(view_patch_size=24, view_stride=16),
+    "views p=16 s=8": dict(view_patch_size=16, view_stride=8),
     "views p=24 s=24": dict(view_patch_size=24, view_stride=24),
     "views p=32 s=32": dict(view_patch_size=32, view_stride=32),
     "unpatchify mean": dict(unpatchify="mean"),
-    "view merge highest": dict(view_merge="highest"),
+    "view merge mean": dict(view_merge="mean"),
     "top-down s=32": dict(stride=32),
     "top-down s=12": dict(stride=12),
     "front view only": dict(view_names=("front",)),
+    "top-down only": dict(multi_view=False),
 }
 
 
@@ -183,6 +184,9 @@ def main() -> None:
     if not os.path.isfile(weights):
         raise SystemExit(f"no {args.backend} checkpoint at {weights}; run `gem-lite clip-pretrain --model "
                          f"{args.backend} --out {weights}` first")
+    base = RelevancyConfig()
+    names = list(VARIANTS) if args.compare == "all" else [n for n in args.compare.split(",") if n]
+    configs = {name: variant(base, name) for name in names}  # unknown names fail before the slow work
     backend = load_backend(args.backend, checkpoint=args.checkpoint)
     print(f"bench_relevancy: {args.backend} ({weights}), {args.scenes} {args.split} scenes per task, {args.demos} "
           f"demos each; {load_avg()}")
@@ -203,10 +207,7 @@ def main() -> None:
               f"({time.perf_counter() - t0:.0f} s)")
         scenes = render_scenes(env, args.tasks, args.scenes, args.split)
 
-    base = RelevancyConfig()
     print_rates(f"default {base}; {load_avg()}", evaluate_config(backend, base, scenes, databases))
-    names = list(VARIANTS) if args.compare == "all" else [n for n in args.compare.split(",") if n]
-    configs = {name: variant(base, name) for name in names}  # unknown names fail before the slow work
     for name, cfg in configs.items():
         print_rates(f"{name}; {load_avg()}", evaluate_config(backend, cfg, scenes, databases))
     if not args.no_vit:
