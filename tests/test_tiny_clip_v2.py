@@ -18,7 +18,7 @@ from gem_lite.clip.pretrain.data import (CLASS_KIND, EMPTY_CLASS, BatchConfig, C
                                          rotate_crops, sample_batch, vocabulary)
 from gem_lite.clip.pretrain.scenes import render_pool
 from gem_lite.clip.tiny_clip import CheckpointMismatchError
-from gem_lite.errors import DataError
+from gem_lite.errors import DataError, InputError
 from gem_lite.sim.assets import HANOI_TILE_HEIGHT
 
 MEAN, STD = (0.5,) * 3, (0.25,) * 3
@@ -288,3 +288,28 @@ def test_pretrain_refuses_an_unregistered_backend_before_rendering(monkeypatch):
     monkeypatch.setattr(scenes, "render_pool", lambda *a, **k: pytest.fail("rendered before the check"))
     with pytest.raises(ValueError, match="no backend entry; add it to gem_lite.clip.backends.BACKENDS"):
         pretrain.pretrain(TINY, write=False, progress=False)
+
+
+def test_kind_weights_change_how_often_a_kind_is_drawn_in_scenes_and_batches(pool):
+    """An override of one kind's weight multiplies its share of scene objects and of batch samples;
+    a misspelt kind is refused."""
+    ring = data.kind_index("ring")
+
+    def scene_share(overrides):
+        cfg = data.SceneConfig(kind_weights=overrides)
+        objects = [o for i in range(200) for o in data.random_scene(np.random.default_rng([0, i]), cfg)]
+        return np.mean([o.kind == ring for o in objects])
+
+    assert scene_share((("ring", 8.0),)) > 3 * scene_share(())
+    present = sorted({int(CLASS_KIND[k]) for k in pool.classes if k != EMPTY_CLASS})
+    assert len(present) >= 3
+    kind = present[0]
+
+    def batch_share(overrides):
+        _, _, classes, _ = sample_batch(pool, np.random.default_rng(5), 300, 16, MEAN, STD, CropConfig(),
+                                        BatchConfig(kind_weights=overrides))
+        return np.mean([int(CLASS_KIND[k]) == kind for k in classes.tolist() if k != EMPTY_CLASS])
+
+    assert batch_share(((data.OBJECT_KINDS[kind].name, 100.0),)) > 0.8 > batch_share(())
+    with pytest.raises(InputError, match="unknown kinds"):
+        data.random_scene(np.random.default_rng(0), data.SceneConfig(kind_weights=(("rings", 2.0),)))

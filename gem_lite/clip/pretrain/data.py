@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 
 from ...config import ConfigBase
+from ...errors import InputError
 from ...sim.assets import HANOI_TILE_HEIGHT, MUG_RADIUS, RING_THICKNESS
 from ...sim.colors import BROWNS, COLORS, EVAL_COLORS, TRAIN_COLORS, rgba
 from ...sim.shapes import SHAPE_NAMES
@@ -234,7 +235,9 @@ class SceneConfig(ConfigBase):
     (more shapes and kit holes to learn from). rope_heap: chance a rope lies piled up, as at the
     start of align-rope, instead of along an arc. on_rod: chance a ring is threaded on the rod of a
     Hanoi side already in the scene (stacked on the rings there), as in towers-of-hanoi-seq.
-    Both 0 before v4 (and then draw nothing, so the earlier recipes' scenes are unchanged)."""
+    Both 0 before v4 (and then draw nothing, so the earlier recipes' scenes are unchanged).
+    kind_weights: (kind name, weight) pairs that replace those kinds' ``ObjectKind.weight`` here
+    (see ``kind_weights``); empty in every bundled recipe."""
 
     n_objects: tuple[int, int] = (4, 10)
     in_bowl: float = 0.15
@@ -243,6 +246,7 @@ class SceneConfig(ConfigBase):
     balance: float = 0.0
     rope_heap: float = 0.0
     on_rod: float = 0.0
+    kind_weights: tuple[tuple[str, float], ...] = ()
 
 
 BOWL_LIFT = 0.004  # m: a block in a bowl rests on the bowl's floor
@@ -275,11 +279,21 @@ def _on_rod(rng: np.random.Generator, placed: list[SceneObject]) -> tuple[float,
     return s.position[0], s.position[1], HANOI_TILE_HEIGHT + stacked * RING_THICKNESS  # on the tile
 
 
+def kind_weights(kinds: list[int], overrides: tuple[tuple[str, float], ...], balance: float) -> np.ndarray:
+    """(len(kinds),) sampling weights: ``ObjectKind.weight``, or the override named for that kind,
+    to the power 1 - balance (unnormalised)."""
+    named = dict(overrides)
+    unknown = set(named) - {k.name for k in OBJECT_KINDS}
+    if unknown:
+        raise InputError(f"kind_weights names unknown kinds {sorted(unknown)}; known: {[k.name for k in OBJECT_KINDS]}")
+    return np.array([named.get(OBJECT_KINDS[k].name, OBJECT_KINDS[k].weight) for k in kinds]) ** (1.0 - balance)
+
+
 def random_scene(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> list[SceneObject]:
     """Non-overlapping objects on the workspace x in [0.25, 0.75], y in [-0.5, 0.5]; kinds drawn by
     ``weight`` (part kinds come with their whole objects), labels uniformly."""
     whole = [i for i, k in enumerate(OBJECT_KINDS) if k.builder is not None]
-    weights = np.array([OBJECT_KINDS[i].weight for i in whole]) ** (1.0 - cfg.balance)
+    weights = kind_weights(whole, cfg.kind_weights, cfg.balance)
     n = int(rng.integers(cfg.n_objects[0], cfg.n_objects[1] + 1))
     placed: list[SceneObject] = []
     for _ in range(n):
@@ -412,11 +426,13 @@ class BatchConfig(ConfigBase):
     kind equally). p_lookalike: chance that a sample's kind is drawn from the lookalikes of the
     previous sample's kind (``lookalike_kinds``), so the loss must tell them apart. n_captions:
     captions drawn per crop, each a positive of it (the text side of the batch is B x n_captions).
+    kind_weights: (kind name, weight) pairs that replace those kinds' ``ObjectKind.weight`` in the draw.
     """
 
     balance: float = 0.0
     p_lookalike: float = 0.0
     n_captions: int = 1
+    kind_weights: tuple[tuple[str, float], ...] = ()
 
 
 def crop_box(side_ctx: int, extent: float, source: int, rng: np.random.Generator,
@@ -485,7 +501,7 @@ def sample_batch(pool: ContextPool, rng: np.random.Generator, batch_size: int, i
     """
     by_class = [np.flatnonzero(pool.classes == k) for k in range(N_CLASSES + 1)]
     kinds = sorted({int(CLASS_KIND[k]) for k in range(N_CLASSES) if by_class[k].size})
-    weights = np.array([OBJECT_KINDS[k].weight for k in kinds]) ** (1.0 - batch.balance)
+    weights = kind_weights(kinds, batch.kind_weights, batch.balance)
     in_kind = {k: [c for c in range(N_CLASSES) if CLASS_KIND[c] == k and by_class[c].size] for k in kinds}
     look = {k: [j for j in lookalike_kinds(k) if j in in_kind] for k in kinds}
     crops, angles, captions, ks, kind_only, previous = [], [], [], [], [], None
