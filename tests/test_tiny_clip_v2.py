@@ -313,3 +313,12 @@ def test_kind_weights_change_how_often_a_kind_is_drawn_in_scenes_and_batches(poo
     assert batch_share(((data.OBJECT_KINDS[kind].name, 100.0),)) > 0.8 > batch_share(())
     with pytest.raises(InputError, match="unknown kinds"):
         data.random_scene(np.random.default_rng(0), data.SceneConfig(kind_weights=(("rings", 2.0),)))
+
+
+def test_the_model_card_names_a_recipes_kind_weights():
+    from gem_lite.clip.pretrain.model_card import _recipe_changes
+
+    rings = (("ring", 4.0),)
+    cfg = replace(pretrain.V3, scenes=replace(pretrain.V3.scenes, kind_weights=rings))
+    assert "scene kind weights replaced: ring 4" in _recipe_changes(cfg.to_dict())
+    assert "kind weights" not in _recipe_changes(pretrain.V3.to_dict())
