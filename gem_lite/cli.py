@@ -354,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_relevancy)
 
     d = PretrainConfig()
-    p = sub.add_parser("clip-pretrain", help="retrain a bundled tiny-sim CLIP from a seed (CPU, ~42 min for v3)",
+    p = sub.add_parser("clip-pretrain", help="retrain a bundled tiny-sim CLIP from a seed (CPU, 42-100 min for v3 by machine)",
                        description="Retrain a tiny-sim from scratch on the kit's own renders (CPU); writes "
                                    "the fp16 checkpoint and its model card atomically. Interrupted or "
                                    "--minutes-capped runs resume when the same command is rerun.")
