@@ -285,7 +285,8 @@ def kind_weights(kinds: list[int], overrides: tuple[tuple[str, float], ...], bal
     named = dict(overrides)
     unknown = set(named) - {k.name for k in OBJECT_KINDS}
     if unknown:
-        raise InputError(f"kind_weights names unknown kinds {sorted(unknown)}; known: {[k.name for k in OBJECT_KINDS]}")
+        raise InputError(f"kind_weights names unknown kinds {sorted(unknown)}; use names of "
+                         f"clip.pretrain.data.OBJECT_KINDS: {[k.name for k in OBJECT_KINDS]}")
     return np.array([named.get(OBJECT_KINDS[k].name, OBJECT_KINDS[k].weight) for k in kinds]) ** (1.0 - balance)
 
 
