@@ -6,6 +6,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -175,7 +176,9 @@ def test_a_cell_writes_one_complete_record(tiny, env):
         rewards = [e["reward"] for e in record["episodes"] if e["task"] == task]
         assert record["scores"][task] == pytest.approx(50 * sum(rewards))
     assert len(record["commit"]) >= 40 and record["machine"]["eval_workers"] == 1
-    assert record["eval"]["cpu_s"] > 0 and record["train"]["wall_s"] > 0 and "load_average_start" in record["machine"]
+    assert record["eval"]["cpu_s"] > 0 and record["train"]["wall_s"] > 0
+    m = record["machine"]
+    assert min(m["load_average_start"], m["load_average_end"]) >= 0 and m["load_average_max"] >= m["load_average_mean"]
     # this job collected the 2 train + 1 val demos itself: their stored costs sum to no more than it spent
     # (an episode's cost that ran on from the episode before would count that one twice and pass it)
     demos = [json.loads(p.read_text())["collect_cpu_s"] for split in ("train", "val")
@@ -325,6 +328,15 @@ def test_cells_through_the_local_pool_and_submitit_local_mode(tiny, tmp_path):
     assert [r["train"]["final_loss"] for r in pooled] == [r["train"]["final_loss"] for r in submitted]
 
 
+def test_the_load_is_sampled_while_a_cell_runs(monkeypatch):
+    readings = iter(range(100))
+    monkeypatch.setattr(runner.os, "getloadavg", lambda: (float(next(readings)), 0.0, 0.0))
+    with runner.sampled_load(every_s=0.01) as load:
+        time.sleep(0.2)
+    # start, at least a few samples in between (a sampler that never woke would leave [0, 1]), end
+    assert len(load) >= 5 and load == [float(i) for i in range(len(load))]
+
+
 # ----- the results page -------------------------------------------------------------------------------
 def synthetic_records(results: Path, rewards: list[float], backend: str | None = None,
                       before_crop: bool = False) -> Cell:
@@ -340,6 +352,8 @@ def synthetic_records(results: Path, rewards: list[float], backend: str | None =
                 for t in cell.eval_tasks for i, r in enumerate(rewards)]
     record = {"name": cell.name, "cell": settings, "commit": "abc123",
               "collect": {"cpu_s": 60.0}, "train": {"cpu_s": 600.0}, "eval": {"cpu_s": 3.0 * len(episodes)},
+              "machine": {"torch_threads": 2, "eval_workers": 2, "load_average_start": 0.5, "load_average_end": 1.9,
+                          "load_average_mean": 1.24, "load_average_max": 2.0},
               "episodes": episodes, "scores": {t: 100.0 * sum(rewards) / len(rewards) for t in cell.eval_tasks}}
     path = record_path(results, cell).with_stem(cell.name + "_old") if before_crop else record_path(results, cell)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -358,6 +372,7 @@ def test_the_page_puts_ours_next_to_the_paper_and_is_reproducible(tmp_path):
     cells = [c.strip() for c in row.split("|")[1:-1]]
     assert cells[2] == "75.0" and cells[4] == "4" and cells[5] == f"{DEFAULT_BACKEND}, crop {CROP}"
     assert cells[6] == "94.0" and cells[8] == "-19.0"
+    assert cells[9:] == ["11", "2 / 2", "0.5 / 1.9 (mean 1.2, max 2.0)"]  # 660 + 24 CPU-s, the record's machine
     low, high = (float(x) for x in cells[3].split(" - "))
     assert 0 <= low < 75 < high <= 100
     assert "| 1 | 84 | 1 | 83 | 0.2 |" in text  # Table I: one cell run, 660 + 24 CPU seconds

@@ -24,7 +24,7 @@ from .cells import (BOWL, MODEL_NAMES, TABLES, Cell, Entry, measured_with, multi
                     sample_efficiency_cells, table_cells, table_entries)
 from .claims import claims_markdown
 from .multi_table import load_multi_table
-from .runner import cell_cpu_s, collect_cpu_s
+from .runner import LOAD_EVERY_S, cell_cpu_s, collect_cpu_s
 from .studies import STUDY_MODELS, StudyConfig, object_curve, spatial_curve, study_cells
 
 BOOTSTRAP = 2000
@@ -82,7 +82,7 @@ def rows(table: int, records: dict[str, dict]) -> list[dict]:
         for variant in e.cell.eval_tasks:
             rewards = [ep["reward"] for ep in record["episodes"] if ep["task"] == variant] if record else []
             ours = score_interval(rewards) if rewards else None
-            out.append({"entry": e, "variant": variant, "ours": ours, "episodes": len(rewards),
+            out.append({"entry": e, "variant": variant, "ours": ours, "episodes": len(rewards), "record": record,
                         "paper": e.paper.get(variant), "protocol": measured_with(record) if record else "-"})
     return out
 
@@ -100,12 +100,23 @@ def _row_label(e: Entry) -> str:
     return MODEL_NAMES[e.row]
 
 
+def _cost(record: dict | None) -> str:
+    """A table row's 'CPU min | threads / workers | load' cells: those of the row's cell (its variants share them)."""
+    if record is None:
+        return "- | - | -"
+    m = record["machine"]
+    load = f"{m['load_average_start']:.1f} / {m['load_average_end']:.1f}"
+    if "load_average_mean" in m:  # sampled while the cell ran (records since the sampling came in)
+        load += f" (mean {m['load_average_mean']:.1f}, max {m['load_average_max']:.1f})"
+    return f"{cell_cpu_s(record) / 60:.0f} | {m['torch_threads']} / {m['eval_workers']} | {load}"
+
+
 def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
     lines = []
     for demos in sorted({e.demos for e in table_entries(table)}):
         lines += ["", f"### {demos} demos", "",
-                  "| variant | model | ours | 95 % interval | episodes | CLIP, place crop | paper | paper demos | diff |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "| variant | model | ours | 95 % interval | episodes | CLIP, place crop | paper | paper demos | diff | "
+                  "CPU min | threads / workers | load |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows(table, records):
             e = r["entry"]
             if e.demos != demos:
@@ -115,7 +126,7 @@ def table_markdown(table: int, records: dict[str, dict]) -> list[str]:
             diff = f"{round(ours[0] - paper, 1) + 0.0:+.1f}" if ours and paper is not None else "-"  # no "-0.0"
             paper_demos = "-" if paper is None else e.paper_demos
             lines.append(f"| {r['variant']} | {_row_label(e)} | {_fmt(ours[0]) if ours else 'not run'} | {interval} | "
-                         f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {paper_demos} | {diff} |")
+                         f"{r['episodes']} | {r['protocol']} | {_fmt(paper)} | {paper_demos} | {diff} | {_cost(r['record'])} |")
     return lines
 
 
@@ -385,7 +396,11 @@ def report_markdown(records: dict[str, dict], multi: dict | None = None) -> str:
              "written by `gem-lite benchmark --table T`); do not edit by hand. Score = 100 x mean episode "
              "reward over the test episodes of each variant (seeds 10001, 10003, ...); 95 % interval: percentile "
              f"bootstrap over the per-episode rewards ({BOOTSTRAP} resamples, seed 0); diff = ours - paper. "
-             "Tables III and V of the paper use 100 demos; ours are shown at 10 and at 100.", "",
+             "Tables III and V of the paper use 100 demos; ours are shown at 10 and at 100. CPU min = collection + "
+             "training + evaluation of the row's cell (the variants of a cell share it; `runner.cell_cpu_s`); threads "
+             "/ workers = torch threads of the cell's process / evaluation worker processes (one thread each); load = "
+             "the 1-min load average at the cell's start / end, and its mean and highest while it ran (sampled every "
+             f"{LOAD_EVERY_S:.0f} s) in records that have them. Work beside a cell inflates its CPU minutes.", "",
              f"{len(records)} cell records; kit commits: {', '.join(commits) or 'none'}."]
     lines += claims_markdown(records)
     for table in TABLES:

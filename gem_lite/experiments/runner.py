@@ -18,7 +18,9 @@ A cell whose record exists with the same settings is skipped. Every write is ato
 cell's training time adds the training loop of the parts before (``train.earlier_parts``, from
 the checkpoint; None when the checkpoint predates it, and then only this part is counted). Two
 cells that share a checkpoint must not run at the same time (the second would resume a checkpoint
-being written).
+being written). The record's ``machine`` has the 1-min load average at the start and the end and,
+sampled every ``LOAD_EVERY_S`` while the cell ran, its mean and highest (what ran beside the cell
+inflates its CPU seconds; the start and end alone miss a job that came and went in between).
 """
 from __future__ import annotations
 
@@ -26,7 +28,9 @@ import json
 import os
 import platform
 import subprocess
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +46,7 @@ from ..training.run import train
 from .cells import Cell
 
 DEFAULT_WORK = Path("runs/benchmark")
+LOAD_EVERY_S = 30.0
 
 
 def record_path(results_dir: str | Path, cell: Cell) -> Path:
@@ -142,10 +147,30 @@ def cell_cpu_s(record: dict) -> float:
 
 
 def machine_facts(workers: int) -> dict:
-    """What a record says of the machine it ran on (the caller adds ``load_average_end``)."""
+    """What a record says of the machine it ran on (``run_cell`` adds the load while and after it ran)."""
     return {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
             "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
             "torch": torch.__version__, "platform": platform.platform()}
+
+
+@contextmanager
+def sampled_load(every_s: float = LOAD_EVERY_S):
+    """Yields a list that holds the 1-min load average at the start, every ``every_s`` seconds (a daemon
+    thread) and at the end."""
+    samples, stop = [os.getloadavg()[0]], threading.Event()
+
+    def sample() -> None:
+        while not stop.wait(every_s):
+            samples.append(os.getloadavg()[0])
+
+    thread = threading.Thread(target=sample, daemon=True)
+    thread.start()
+    try:
+        yield samples
+    finally:
+        stop.set()
+        thread.join()
+        samples.append(os.getloadavg()[0])
 
 
 def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers: int = 1,
@@ -160,21 +185,23 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
     ckpt = checkpoint_path(work_dir, cell)
     machine = machine_facts(workers)
     resumed = ckpt.exists()
-    t0, c0 = time.perf_counter(), time.process_time()
-    prepare_data([cell], data_dir, progress)
-    collect_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
-                    "demos_cpu_s": demos_cpu_s(cell, data_dir)}
-    t0, c0 = time.perf_counter(), time.process_time()
-    trainer = train(cell.spec(), data_dir, ckpt, cell.train_config(), progress=progress, workers=workers)
-    train_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
-    earlier = trainer.earlier_elapsed  # the training parts before an interruption, None if unknown
-    if earlier is not None:
-        train_time = {k: train_time[k] + earlier[k] for k in train_time}
-    train_time["cpu_s"] += sum(c.get("worker_cpu_s", 0.0) for c in trainer.selection["curve"])  # --workers > 1
-    t1 = time.perf_counter()
-    episodes = evaluate_cell(cell, ckpt, work / "episodes.json", workers, progress)
-    eval_time = {"wall_s": time.perf_counter() - t1, "cpu_s": sum(e["cpu_s"] for e in episodes)}
-    machine["load_average_end"] = round(os.getloadavg()[0], 2)
+    with sampled_load() as load:
+        t0, c0 = time.perf_counter(), time.process_time()
+        prepare_data([cell], data_dir, progress)
+        collect_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                        "demos_cpu_s": demos_cpu_s(cell, data_dir)}
+        t0, c0 = time.perf_counter(), time.process_time()
+        trainer = train(cell.spec(), data_dir, ckpt, cell.train_config(), progress=progress, workers=workers)
+        train_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+        earlier = trainer.earlier_elapsed  # the training parts before an interruption, None if unknown
+        if earlier is not None:
+            train_time = {k: train_time[k] + earlier[k] for k in train_time}
+        train_time["cpu_s"] += sum(c.get("worker_cpu_s", 0.0) for c in trainer.selection["curve"])  # --workers > 1
+        t1 = time.perf_counter()
+        episodes = evaluate_cell(cell, ckpt, work / "episodes.json", workers, progress)
+        eval_time = {"wall_s": time.perf_counter() - t1, "cpu_s": sum(e["cpu_s"] for e in episodes)}
+    machine.update(load_average_end=round(load[-1], 2), load_average_mean=round(float(np.mean(load)), 2),
+                   load_average_max=round(max(load), 2))
     scores = {t: 100.0 * float(np.mean([e["reward"] for e in episodes if e["task"] == t])) for t in cell.eval_tasks}
     record = {
         "name": cell.name, "cell": _settings(cell), "commit": git_commit(), "scores": scores, "collect": collect_time,
