@@ -147,7 +147,8 @@ def cell_cpu_s(record: dict) -> float:
 
 
 def machine_facts(workers: int) -> dict:
-    """What a record says of the machine it ran on (``run_cell`` adds the load while and after it ran)."""
+    """What a record says of the machine it ran on (the caller adds the load at the end; ``run_cell`` also its
+    mean and highest while the cell ran)."""
     return {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
             "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
             "torch": torch.__version__, "platform": platform.platform()}
