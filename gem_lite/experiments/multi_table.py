@@ -20,7 +20,6 @@ episodes' CPU and wall seconds and the machine's load).
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -36,7 +35,7 @@ from ..sim.seeds import split_seeds
 from ..training.agent import load_agent
 from ..training.multi_table import decide_tables
 from ..viz.recorder import MeshcatRecorder, combined_html
-from .runner import DEFAULT_WORK, checkpoint_path, git_commit, machine_facts, run_cell
+from .runner import DEFAULT_WORK, checkpoint_path, git_commit, load_facts, machine_facts, run_cell, sampled_load
 from .studies import StudyConfig, multi_table_cell
 
 MAX_SEARCH = 50  # seeds tried for a table without the target's label
@@ -155,20 +154,22 @@ def run_multi_table(results_dir: str | Path, data_dir: str | Path, work_dir: str
     agent = load_agent(checkpoint_path(work_dir, cell))
     task = cell.eval_tasks[0]
     machine = machine_facts(workers=1)
-    t0, c0 = time.perf_counter(), time.process_time()
-    envs = [Environment() for _ in range(config.tables)]
-    try:
-        episodes = []
-        for seed in split_seeds("test", config.multi_table_episodes):
-            episodes.append(run_multi_table_episode(agent, envs, task, seed))
-            if progress:
-                e = episodes[-1]
-                print(f"multi-table seed {seed}: target table {e.target}, acted on {e.tables}, reward {e.reward:.2f}")
-    finally:
-        for env in envs:
-            env.close()
-    eval_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
-    machine["load_average_end"] = round(os.getloadavg()[0], 2)
+    with sampled_load() as load:
+        t0, c0 = time.perf_counter(), time.process_time()
+        envs = [Environment() for _ in range(config.tables)]
+        try:
+            episodes = []
+            for seed in split_seeds("test", config.multi_table_episodes):
+                episodes.append(run_multi_table_episode(agent, envs, task, seed))
+                if progress:
+                    e = episodes[-1]
+                    print(f"multi-table seed {seed}: target table {e.target}, acted on {e.tables}, "
+                          f"reward {e.reward:.2f}")
+        finally:
+            for env in envs:
+                env.close()
+        eval_time = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+    machine.update(load_facts(load))
     record = {"cell": cell.name, "task": task, "tables": config.tables, "commit": git_commit(),
               "eval": eval_time, "machine": machine,
               "single_table_score": single["scores"][task],

@@ -147,8 +147,8 @@ def cell_cpu_s(record: dict) -> float:
 
 
 def machine_facts(workers: int) -> dict:
-    """What a record says of the machine it ran on (the caller adds the load at the end; ``run_cell`` also its
-    mean and highest while the cell ran)."""
+    """What a record says of the machine it ran on; the caller adds ``load_facts`` of the work's
+    ``sampled_load``."""
     return {"torch_threads": torch.get_num_threads(), "eval_workers": workers, "cpu_count": os.cpu_count(),
             "load_average_start": round(os.getloadavg()[0], 2), "python": platform.python_version(),
             "torch": torch.__version__, "platform": platform.platform()}
@@ -172,6 +172,13 @@ def sampled_load(every_s: float = LOAD_EVERY_S):
         stop.set()
         thread.join()
         samples.append(os.getloadavg()[0])
+
+
+def load_facts(samples: list[float]) -> dict:
+    """The record's load beside ``machine_facts``' start: the last, mean and highest of ``sampled_load``'s
+    readings."""
+    return {"load_average_end": round(samples[-1], 2), "load_average_mean": round(float(np.mean(samples)), 2),
+            "load_average_max": round(max(samples), 2)}
 
 
 def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers: int = 1,
@@ -201,8 +208,7 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
         t1 = time.perf_counter()
         episodes = evaluate_cell(cell, ckpt, work / "episodes.json", workers, progress)
         eval_time = {"wall_s": time.perf_counter() - t1, "cpu_s": sum(e["cpu_s"] for e in episodes)}
-    machine.update(load_average_end=round(load[-1], 2), load_average_mean=round(float(np.mean(load)), 2),
-                   load_average_max=round(max(load), 2))
+    machine.update(load_facts(load))
     scores = {t: 100.0 * float(np.mean([e["reward"] for e in episodes if e["task"] == t])) for t in cell.eval_tasks}
     record = {
         "name": cell.name, "cell": _settings(cell), "commit": git_commit(), "scores": scores, "collect": collect_time,
@@ -218,4 +224,4 @@ def run_cell(cell: Cell, results_dir: str | Path, data_dir: str | Path, workers:
 
 
 __all__ = ["cell_cpu_s", "checkpoint_path", "collect_cpu_s", "demos_cpu_s", "evaluate_cell", "finished_record",
-           "git_commit", "machine_facts", "prepare_data", "record_path", "run_cell"]
+           "git_commit", "load_facts", "machine_facts", "prepare_data", "record_path", "run_cell"]
