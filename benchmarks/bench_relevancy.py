@@ -12,9 +12,12 @@ Prints, with the bundled default CLIP (or --backend / --checkpoint):
    on a body the phrase names (pick: the first goal's objects, place: its target bodies;
    ``relevancy.metrics.argmax_on_target``) for single-view textual, multi-view textual, single-view fused
    and multi-view fused (textual + visual, crop database from that task's oracle demos on train seeds);
-3. the time of ``RelevancyExtractor.maps`` on a fresh observation (three views + top-down, two
+3. where the default multi-view fused map's misses land (``relevancy.metrics.miss_site``): on
+   another named body (a mix-up of colour or kind), on an unnamed one (empty table) or unseen, and
+   the median distance to the target;
+4. the time of ``RelevancyExtractor.maps`` on a fresh observation (three views + top-down, two
    phrases, cache empty), median over scenes, and once with random-init ViT-B-32 (real-CLIP CPU cost);
-4. with --compare: the same rates and times for other settings (``VARIANTS``: patch sizes,
+5. with --compare: the same rates and times for other settings (``VARIANTS``: patch sizes,
    strides, P^-1, view merges, smoothing sigma, w, tau; "A+B" combines two; "all" runs every one).
 Single torch thread (the 2-core machine is shared); the load average is printed with the times.
 
@@ -36,7 +39,9 @@ import torch
 from gem_lite.clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
-from gem_lite.relevancy.metrics import argmax_on_target, role_targets
+from collections import Counter
+
+from gem_lite.relevancy.metrics import argmax_on_target, miss_site, role_targets
 from gem_lite.relevancy_report import oracle_database
 from gem_lite.sim import TASKS
 from gem_lite.sim.env import Environment
@@ -93,18 +98,21 @@ def variant(base: RelevancyConfig, name: str) -> RelevancyConfig:
 
 
 def render_scenes(env, tasks: list[str], n: int, split: str) -> dict[str, list]:
-    """{task: [(obs, info, goals), ...]} for the first n seeds of ``split`` (test: 10001, 10003, ...)."""
+    """{task: [(obs, info, goals, labels), ...]} for the first n seeds of ``split`` (test: 10001, 10003,
+    ...); labels: the scene's ``Environment.labels`` and the table's."""
     out = {}
     for task in tasks:
         out[task] = []
         for seed in split_seeds(split, n):
             obs, info = env.reset(task, seed, split)
-            out[task].append((obs, info, parse_instruction(info["instruction"])))
+            labels = {**env.labels, env.workspace: "table", env.ground: "ground"}
+            out[task].append((obs, info, parse_instruction(info["instruction"]), labels))
     return out
 
 
-def score_scene(ex: RelevancyExtractor, obs, info, goals) -> tuple[dict[str, tuple[bool, bool]], float]:
-    """Per map kind (pick on target, place on target) and the seconds of the default ``maps`` call."""
+def score_scene(ex: RelevancyExtractor, obs, info, goals, labels) -> tuple[dict[str, tuple[bool, bool]], list, float]:
+    """Per map kind (pick on target, place on target); the misses of the multi-view fused map as
+    (role, what is there, metres to the target); the seconds of the default ``maps`` call."""
     t0 = time.perf_counter()
     maps = ex.maps(obs, goals.pick, goals.place)  # multi-view + visual, fresh cache: the timed call
     seconds = time.perf_counter() - t0
@@ -121,7 +129,12 @@ def score_scene(ex: RelevancyExtractor, obs, info, goals) -> tuple[dict[str, tup
                 m = alt.fused if name.endswith("fused") else alt.textual
             row.append(argmax_on_target(m, seg, bodies, outline)[1])
         hits[name] = tuple(row)
-    return hits, seconds
+    misses = []
+    for role, pm, (bodies, outline), hit in zip(("pick", "place"), (maps.pick, maps.place), role_targets(info),
+                                                hits["multi fused"]):
+        if not hit:
+            misses.append((role, *miss_site(pm.fused, seg, bodies, labels, obs.top_down.grid.pixel_size, outline)))
+    return hits, misses, seconds
 
 
 def evaluate_config(backend, cfg: RelevancyConfig, scenes: dict, databases: dict) -> dict:
@@ -129,14 +142,16 @@ def evaluate_config(backend, cfg: RelevancyConfig, scenes: dict, databases: dict
     for key, items in scenes.items():
         ex = RelevancyExtractor(backend, cfg, databases[key])
         per_map = {name: [] for name in MAPS}
-        times = []
-        for obs, info, goals in items:
-            hits, sec = score_scene(ex, obs, info, goals)
+        times, misses = [], []
+        for obs, info, goals, labels in items:
+            hits, missed, sec = score_scene(ex, obs, info, goals, labels)
             times.append(sec)
+            misses += missed
             for name in MAPS:
                 per_map[name].append(hits[name])
         out[key] = {name: np.asarray(v).mean(0) for name, v in per_map.items()}  # (pick rate, place rate)
         out[key]["time"] = float(np.median(times))
+        out[key]["misses"] = misses
     return out
 
 
@@ -150,9 +165,23 @@ def print_rates(title: str, res: dict) -> None:
         print(f"| {task} | {cells} | {r['time']:.2f} |")
 
 
+def print_misses(res: dict) -> None:
+    """Markdown table: per task and role with misses, what the argmax lay on (count) and how far."""
+    print("\nwhere the multi-view fused misses land (what is under the argmax: count; distance to the target)\n")
+    print("| task | role | misses | on | cm to target (median / max) |")
+    print("|---|---|---|---|---|")
+    for task, r in res.items():
+        for role in ("pick", "place"):
+            sites = [(what, d) for rl, what, d in r["misses"] if rl == role]
+            if sites:
+                on = ", ".join(f"{what}: {k}" for what, k in Counter(w for w, _ in sites).most_common())
+                cm = 100 * np.asarray([d for _, d in sites])
+                print(f"| {task} | {role} | {len(sites)} | {on} | {np.median(cm):.1f} / {cm.max():.1f} |")
+
+
 def time_vit(scenes: dict) -> None:
     backend = load_backend("ViT-B-32/openai", pretrained=False)
-    obs, info, goals = next(iter(scenes.values()))[0]
+    obs, info, goals, _ = next(iter(scenes.values()))[0]
     ex = RelevancyExtractor(backend, RelevancyConfig(), None)
     t0 = time.perf_counter()
     ex.maps(obs, goals.pick, goals.place)
@@ -207,7 +236,9 @@ def main() -> None:
               f"({time.perf_counter() - t0:.0f} s)")
         scenes = render_scenes(env, args.tasks, args.scenes, args.split)
 
-    print_rates(f"default {base}; {load_avg()}", evaluate_config(backend, base, scenes, databases))
+    default = evaluate_config(backend, base, scenes, databases)
+    print_rates(f"default {base}; {load_avg()}", default)
+    print_misses(default)
     for name, cfg in configs.items():
         print_rates(f"{name}; {load_avg()}", evaluate_config(backend, cfg, scenes, databases))
     if not args.no_vit:

@@ -106,6 +106,20 @@ def test_an_argmax_on_unseen_cells_takes_the_nearest_seen_label():
     assert not argmax_on_target(inside, seg, [5])[1]
 
 
+def test_a_miss_site_names_what_the_argmax_lies_on_and_how_far_the_target_is():
+    seg = np.ones((30, 30), int)  # body 1: the table, unnamed
+    seg[5:10, 5:10] = 5           # the target, "blue ring"
+    seg[5:10, 20:25] = 6          # "red ring"
+    seg[25, 25] = -1              # a cell no camera saw
+    labels = {5: "blue ring", 6: "red ring"}
+    site = lambda u, v: metrics.miss_site(_peak(seg.shape, u, v), seg, [5], labels, cell_m=0.01)
+    assert site(7, 22) == ("red ring", pytest.approx(0.13))     # a colour mix-up, 13 cells right of the target
+    assert site(20, 9) == ("unnamed body 1", pytest.approx(0.11))  # the empty table below it
+    assert site(25, 25)[0] == "unseen"
+    assert site(7, 7) == ("blue ring", 0.0)                     # control: on target, no distance
+    assert metrics.miss_site(_peak(seg.shape, 7, 7), seg, [6], labels, 0.01) == ("blue ring", pytest.approx(0.13))
+
+
 def test_enclosed_area_is_the_filled_rotated_square():
     seg = _outline_scene(angle=0.3)
     area = metrics.enclosed_area(seg == 7)

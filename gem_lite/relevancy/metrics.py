@@ -10,6 +10,7 @@ blocks cover, so the gaps between them count.
 | function | notebook | what it measures |
 |---|---|---|
 | ``argmax_on_target`` | 02, 03 | one map: its argmax cell and whether it is on target |
+| ``miss_site`` | ``bench_relevancy.py`` | where a missing argmax lies: what is there, how far from the target |
 | ``score_maps`` | ``gem-lite relevancy`` | every map of one scene (textual / visual / fused, pick / place) |
 | ``hit_rates`` | 02, 03 | argmax-on-target rate of the pick / place maps over scenes |
 | ``ratio_sweep`` | 03 | the same rate as the text-visual ratio w varies (Sec. III-A fusion) |
@@ -94,6 +95,24 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
         target = enclosed_area(target)
     hit = target[u, v] if segmentation[u, v] != -1 else _nearest_seen(segmentation, target, u, v)
     return (int(u), int(v)), bool(hit)
+
+
+def miss_site(relevancy: np.ndarray, segmentation: np.ndarray, bodies, labels: dict[int, str],
+              cell_m: float, outline: bool = False) -> tuple[str, float]:
+    """What lies under a map's argmax and how far it is from the target, in metres to the nearest
+    target cell (0 on target). What: the body's label in the task's words (``Environment.labels``:
+    "red block", "middle of the stand"), "unnamed body N" for one without (the table is one),
+    "unseen" where no camera saw the cell. Tells a colour mix-up (another named body) from a map
+    that peaks on empty table. Shapes as ``argmax_on_target``; cell_m: the grid's cell side."""
+    (u, v), _ = argmax_on_target(relevancy, segmentation, bodies, outline)
+    target = np.isin(segmentation, [int(b) for b in bodies])
+    if outline:
+        target = enclosed_area(target)
+    cells = np.argwhere(target)
+    distance = float(np.hypot(*(cells - (u, v)).T).min()) * cell_m if len(cells) else float("nan")
+    body = int(segmentation[u, v])
+    what = "unseen" if body == -1 else labels.get(body) or f"unnamed body {body}"
+    return what, distance
 
 
 def _nearest_seen(segmentation: np.ndarray, target: np.ndarray, u: int, v: int) -> bool:
@@ -228,5 +247,5 @@ def best_matches(database: CropDatabase, backend, queries: Sequence[str], thresh
     return out
 
 
-__all__ = ["Match", "Scene", "SweepResult", "argmax_on_target", "best_matches", "enclosed_area", "role_targets", "hit_rates", "ratio_sweep",
-           "scene_targets", "score_maps"]
+__all__ = ["Match", "Scene", "SweepResult", "argmax_on_target", "best_matches", "enclosed_area", "hit_rates",
+           "miss_site", "ratio_sweep", "role_targets", "scene_targets", "score_maps"]
