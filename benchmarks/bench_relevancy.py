@@ -31,6 +31,7 @@ import argparse
 import os
 import time
 import warnings
+from collections import Counter
 from dataclasses import replace
 
 import numpy as np
@@ -39,8 +40,6 @@ import torch
 from gem_lite.clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.language import parse_instruction
-from collections import Counter
-
 from gem_lite.relevancy.metrics import argmax_on_target, miss_site, role_targets
 from gem_lite.relevancy_report import oracle_database
 from gem_lite.sim import TASKS
