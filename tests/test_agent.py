@@ -120,6 +120,24 @@ def test_checkpoint_is_self_contained_and_resumes(data, tmp_path):
               progress=False)
 
 
+def test_a_finished_run_rerun_computes_no_relevancy_and_is_still_checked(data, tmp_path, monkeypatch):
+    ckpt = tmp_path / "gem.ckpt"
+    spec = TrainSpec((TASK,), n_demos=2, n_val=2)
+    first = train(spec, data, ckpt, small_config(2), progress=False)
+
+    def no_maps(*args, **kwargs):
+        raise AssertionError("relevancy maps computed")
+
+    monkeypatch.setattr("gem_lite.training.run.examples_from_episodes", no_maps)
+    again = train(spec, data, ckpt, small_config(2), progress=False)  # a cell resumed for its evaluation
+    assert again.step == 2 and again.history == first.history
+    with pytest.raises(AssertionError, match="maps computed"):  # control: training on needs the examples
+        train(spec, data, ckpt, small_config(3), progress=False)
+    with pytest.raises(CheckpointMismatchError, match="kind"):  # a finished checkpoint of another model
+        train(TrainSpec((TASK,), n_demos=2, n_val=2, model="transporter-lan"), data, ckpt, small_config(2),
+              progress=False)
+
+
 def test_bad_training_input_gets_a_clear_error(data, tmp_path, capsys):
     args = ["train", "--task", TASK, "--data", str(data), "--out", str(tmp_path / "x.ckpt"), "--steps", "1"]
     assert main(args + ["--demos", "9"]) == 2

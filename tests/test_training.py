@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from gem_lite.clip.backends import load_backend
+from gem_lite.errors import InputError
 from gem_lite.models import PickConfig, PlaceConfig
 from gem_lite.perception.geometry import yaw_to_bin
 from gem_lite.relevancy.extractor import RelevancyExtractor
@@ -11,7 +12,7 @@ from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect
 from gem_lite.training.data import examples_from_episodes, make_batch
 from gem_lite.training.policies import GemPolicy
-from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig, Trainer
+from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig, Trainer, checkpoint_step
 
 TASK = "put-block-in-bowl-seen-colors"
 
@@ -83,6 +84,17 @@ def test_checkpoint_of_another_model_is_refused(examples, tmp_path):
     other = Trainer(small_policy(n=12), examples, TrainConfig(steps=1), checkpoint=ckpt)
     with pytest.raises(CheckpointMismatchError, match="n_rotations"):
         other.resume()
+
+
+def test_training_without_examples_is_an_error_unless_the_run_is_finished(examples, tmp_path):
+    with pytest.raises(InputError, match="no training examples.*gem-lite collect"):
+        Trainer(small_policy(), [], TrainConfig(steps=1)).train(progress=False)
+    ckpt = tmp_path / "gem.ckpt"
+    done = Trainer(small_policy(), examples, TrainConfig(steps=1, batch_size=1), checkpoint=ckpt)
+    done.train(progress=False)
+    again = Trainer(small_policy(), [], TrainConfig(steps=1, batch_size=1), checkpoint=ckpt)
+    assert again.resume() and again.train(progress=False) == done.history  # nothing left to train
+    assert checkpoint_step(ckpt) == 1 and checkpoint_step(tmp_path / "none.ckpt") is None
 
 
 def test_nan_loss_stops_with_the_step_and_the_fix(examples):

@@ -30,7 +30,7 @@ from .agent import Agent, load_agent
 from .episodes import refuse_unguarded_script, run_episodes
 from .data import examples_from_episodes, relevancy_config
 from .policies import make_policy
-from .trainer import TrainConfig, Trainer
+from .trainer import TrainConfig, Trainer, checkpoint_step
 
 
 @dataclass(frozen=True)
@@ -123,8 +123,11 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
     torch.manual_seed(config.seed)  # the initial weights
     policy = make_policy(spec.model, backend.embed_dim, backend.name, ablation, place_crop=spec.place_crop)
     needs = {"relevancy": policy.needs_relevancy, "dense": policy.needs_dense, "progress": progress}
-    examples = examples_from_episodes(train_eps, extractor, **needs)
-    val_examples = examples_from_episodes(val_eps, extractor, **needs)
+    # A run already at config.steps (a cell resumed for its evaluation) trains on nothing: skip the
+    # demos' relevancy (minutes for a long task); resume still checks that the checkpoint is this run's.
+    finished = (checkpoint_step(out) or 0) >= config.steps
+    examples = [] if finished else examples_from_episodes(train_eps, extractor, **needs)
+    val_examples = [] if finished else examples_from_episodes(val_eps, extractor, **needs)
 
     run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
            "train_seeds": [ep.seed for ep in train_eps], "database": None if database is None else database.to_state()}

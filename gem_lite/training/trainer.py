@@ -102,8 +102,6 @@ class Trainer:
                  val_examples: list[Example] | None = None, checkpoint: str | Path | None = None,
                  run: dict | None = None, device: str | torch.device = "cpu",
                  scorer: Callable[[torch.nn.Module], float | tuple[float, float]] | None = None):
-        if not examples:
-            raise InputError("no training examples: collect demonstrations first (gem-lite collect)")
         self.device = torch.device(device)
         self.policy, self.examples, self.config, self.run = policy.to(self.device), examples, config, run
         self.val_examples = val_examples or []
@@ -131,6 +129,8 @@ class Trainer:
         sampler's state from before the interrupted step drew from it. An interrupt during the
         weight update itself (a few microseconds) keeps the previous checkpoint instead."""
         cfg = self.config
+        if self.step < cfg.steps and not self.examples:  # none are needed by a finished run resumed
+            raise InputError("no training examples: collect demonstrations first (gem-lite collect)")
         # Once the maps sharpen, softmax tails underflow to denormal floats and the correlation
         # backward gets 30-40x slower on x86 CPUs; flushing them to zero costs nothing here.
         torch.set_flush_denormal(True)
@@ -293,6 +293,15 @@ class Trainer:
         return True
 
 
+def checkpoint_step(path: str | Path) -> int | None:
+    """The step a training checkpoint was saved at; None without one, or when it cannot be read
+    (``Trainer.resume`` then says why)."""
+    try:
+        return int(load_torch(path, "checkpoint", "")["step"])
+    except (GemLiteError, KeyError, TypeError, ValueError):  # missing, unreadable, not a checkpoint
+        return None
+
+
 class _UpdateInterrupted(Exception):
     """Internal: Ctrl-C arrived while the weights were being updated (nothing is saved)."""
 
@@ -321,4 +330,4 @@ def learning_curve(history: list[dict], window: int = 20) -> tuple[np.ndarray, n
     return steps[window - 1:], np.convolve(loss, kernel, mode="valid")
 
 
-__all__ = ["CheckpointMismatchError", "TrainConfig", "Trainer", "learning_curve"]
+__all__ = ["CheckpointMismatchError", "TrainConfig", "Trainer", "checkpoint_step", "learning_curve"]
