@@ -12,7 +12,7 @@ from gem_lite.sim.dataset import episode_dir, load_episodes
 from gem_lite.sim.rollout import collect
 from gem_lite.training.data import examples_from_episodes, make_batch
 from gem_lite.training.policies import GemPolicy
-from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig, Trainer, checkpoint_step
+from gem_lite.training.trainer import CheckpointMismatchError, TrainConfig, Trainer
 
 TASK = "put-block-in-bowl-seen-colors"
 
@@ -94,7 +94,6 @@ def test_training_without_examples_is_an_error_unless_the_run_is_finished(exampl
     done.train(progress=False)
     again = Trainer(small_policy(), [], TrainConfig(steps=1, batch_size=1), checkpoint=ckpt)
     assert again.resume() and again.train(progress=False) == done.history  # nothing left to train
-    assert checkpoint_step(ckpt) == 1 and checkpoint_step(tmp_path / "none.ckpt") is None
 
 
 def test_nan_loss_stops_with_the_step_and_the_fix(examples):

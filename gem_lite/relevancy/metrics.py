@@ -90,11 +90,15 @@ def argmax_on_target(relevancy: np.ndarray, segmentation: np.ndarray, bodies,
     (``enclosed_area``) is on target too.
     """
     u, v = np.unravel_index(int(np.argmax(relevancy)), relevancy.shape)
-    target = np.isin(segmentation, [int(b) for b in bodies])
-    if outline:
-        target = enclosed_area(target)
+    target = target_cells(segmentation, bodies, outline)
     hit = target[u, v] if segmentation[u, v] != -1 else _nearest_seen(segmentation, target, u, v)
     return (int(u), int(v)), bool(hit)
+
+
+def target_cells(segmentation: np.ndarray, bodies, outline: bool = False) -> np.ndarray:
+    """(H, W) bool: the cells on target, the bodies' own or, for an outline, the area it encloses."""
+    target = np.isin(segmentation, [int(b) for b in bodies])
+    return enclosed_area(target) if outline else target
 
 
 def miss_site(relevancy: np.ndarray, segmentation: np.ndarray, bodies, labels: dict[int, str],
@@ -104,11 +108,8 @@ def miss_site(relevancy: np.ndarray, segmentation: np.ndarray, bodies, labels: d
     "red block", "middle of the stand"), "unnamed body N" for one without (the table is one),
     "unseen" where no camera saw the cell. Tells a colour mix-up (another named body) from a map
     that peaks on empty table. Shapes as ``argmax_on_target``; cell_m: the grid's cell side."""
-    (u, v), _ = argmax_on_target(relevancy, segmentation, bodies, outline)
-    target = np.isin(segmentation, [int(b) for b in bodies])
-    if outline:
-        target = enclosed_area(target)
-    cells = np.argwhere(target)
+    u, v = np.unravel_index(int(np.argmax(relevancy)), relevancy.shape)
+    cells = np.argwhere(target_cells(segmentation, bodies, outline))
     distance = float(np.hypot(*(cells - (u, v)).T).min()) * cell_m if len(cells) else float("nan")
     body = int(segmentation[u, v])
     what = "unseen" if body == -1 else labels.get(body) or f"unnamed body {body}"
@@ -248,4 +249,4 @@ def best_matches(database: CropDatabase, backend, queries: Sequence[str], thresh
 
 
 __all__ = ["Match", "Scene", "SweepResult", "argmax_on_target", "best_matches", "enclosed_area", "hit_rates",
-           "miss_site", "ratio_sweep", "role_targets", "scene_targets", "score_maps"]
+           "miss_site", "ratio_sweep", "role_targets", "scene_targets", "score_maps", "target_cells"]

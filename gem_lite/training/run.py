@@ -30,7 +30,7 @@ from .agent import Agent, load_agent
 from .episodes import refuse_unguarded_script, run_episodes
 from .data import examples_from_episodes, relevancy_config
 from .policies import make_policy
-from .trainer import TrainConfig, Trainer, checkpoint_step
+from .trainer import TrainConfig, Trainer
 
 
 @dataclass(frozen=True)
@@ -122,22 +122,21 @@ def train(spec: TrainSpec, data: str | Path, out: str | Path, config: TrainConfi
 
     torch.manual_seed(config.seed)  # the initial weights
     policy = make_policy(spec.model, backend.embed_dim, backend.name, ablation, place_crop=spec.place_crop)
-    needs = {"relevancy": policy.needs_relevancy, "dense": policy.needs_dense, "progress": progress}
-    # A run already at config.steps (a cell resumed for its evaluation) trains on nothing: skip the
-    # demos' relevancy (minutes for a long task); resume still checks that the checkpoint is this run's.
-    finished = (checkpoint_step(out) or 0) >= config.steps
-    examples = [] if finished else examples_from_episodes(train_eps, extractor, **needs)
-    val_examples = [] if finished else examples_from_episodes(val_eps, extractor, **needs)
-
     run = {**asdict(spec), "tasks": list(spec.tasks), "data": str(data), "relevancy": asdict(rel_config),
            "train_seeds": [ep.seed for ep in train_eps], "database": None if database is None else database.to_state()}
     scorer = None
     if config.select_every:
         scorer = (val_scorer(extractor, spec.tasks, config.select_episodes, progress) if workers == 1 else
                   pooled_val_scorer(run, spec.tasks, config.select_episodes, workers))
-    trainer = Trainer(policy, examples, config, val_examples, out, run, device, scorer)
+    trainer = Trainer(policy, [], config, [], out, run, device, scorer)
     if trainer.resume() and progress:
         print(f"resuming {out} at step {trainer.step}")
+    # A run already at config.steps (a cell resumed for its evaluation) trains on nothing: its demos'
+    # relevancy maps (minutes for a long task) are made only when steps are left.
+    if trainer.step < config.steps:
+        needs = {"relevancy": policy.needs_relevancy, "dense": policy.needs_dense, "progress": progress}
+        trainer.examples = examples_from_episodes(train_eps, extractor, **needs)
+        trainer.val_examples = examples_from_episodes(val_eps, extractor, **needs)
     trainer.train(progress)
     return trainer
 

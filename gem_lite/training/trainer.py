@@ -293,15 +293,6 @@ class Trainer:
         return True
 
 
-def checkpoint_step(path: str | Path) -> int | None:
-    """The step a training checkpoint was saved at; None without one, or when it cannot be read
-    (``Trainer.resume`` then says why)."""
-    try:
-        return int(load_torch(path, "checkpoint", "")["step"])
-    except (GemLiteError, KeyError, TypeError, ValueError):  # missing, unreadable, not a checkpoint
-        return None
-
-
 class _UpdateInterrupted(Exception):
     """Internal: Ctrl-C arrived while the weights were being updated (nothing is saved)."""
 
@@ -330,4 +321,4 @@ def learning_curve(history: list[dict], window: int = 20) -> tuple[np.ndarray, n
     return steps[window - 1:], np.convolve(loss, kernel, mode="valid")
 
 
-__all__ = ["CheckpointMismatchError", "TrainConfig", "Trainer", "checkpoint_step", "learning_curve"]
+__all__ = ["CheckpointMismatchError", "TrainConfig", "Trainer", "learning_curve"]
