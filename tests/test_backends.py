@@ -96,6 +96,25 @@ def test_tiny_sim_interface(tiny):
     assert load_backend("tiny-sim", "cpu") is tiny  # cached per (name, device)
 
 
+@pytest.mark.parametrize("h,w", [(24, 24), (20, 31), (33, 40), (40, 25)])
+def test_preprocess_squashes_like_the_antialiased_resize_it_was_trained_with(tiny, h, w):
+    # preprocess skips antialiasing when it only enlarges; the pixels must not change for it
+    img = np.random.default_rng(h * w).integers(0, 256, (3, h, w, 3), dtype=np.uint8)
+    x = torch.from_numpy(img).permute(0, 3, 1, 2).float() / 255.0
+    ref = torch.nn.functional.interpolate(x, size=(32, 32), mode="bilinear", align_corners=False, antialias=True)
+    torch.testing.assert_close(tiny.preprocess(img), (ref - tiny._mean) / tiny._std, atol=1e-5, rtol=0)
+
+
+def test_the_resnet_tower_encodes_with_its_batch_norms_folded_and_the_same_embeddings():
+    v3 = load_backend("tiny-sim-v3", "cpu")
+    bns = lambda m: sum(isinstance(x, torch.nn.BatchNorm2d) for x in m.modules())  # noqa: E731
+    assert bns(v3._encode_image) == 0 and bns(v3.model) == 19  # folded copy; the model as loaded
+    crops = np.random.default_rng(1).integers(0, 256, (40, 24, 24, 3), dtype=np.uint8)
+    with torch.no_grad():
+        reference = torch.nn.functional.normalize(v3.model.encode_image(v3.preprocess(crops)), dim=-1)
+    torch.testing.assert_close(v3.encode_images(crops), reference, atol=1e-5, rtol=0)
+
+
 def test_bad_images_are_rejected(tiny):
     with pytest.raises(ValueError, match="uint8"):
         tiny.encode_images(np.zeros((2, 32, 32, 3), np.float32))

@@ -15,9 +15,11 @@ def brute_coverage(grid: PatchGrid) -> np.ndarray:
     return cov
 
 
+@pytest.mark.parametrize("strided", [False, True])
 @pytest.mark.parametrize("h,w,p,s", SHAPES)
-def test_patchify_crops_are_the_image_windows_and_cover_every_pixel(h, w, p, s):
-    img = np.random.default_rng(0).integers(0, 256, (h, w, 3), dtype=np.uint8)
+def test_patchify_crops_are_the_image_windows_and_cover_every_pixel(h, w, p, s, strided):
+    rgba = np.random.default_rng(0).integers(0, 256, (h, w, 4), dtype=np.uint8)
+    img = rgba[..., :3] if strided else np.ascontiguousarray(rgba[..., :3])  # strided: a rendered view's RGB
     crops, grid = patchify(img, p, s)
     m, n = grid.shape
     assert crops.shape == (m * n, p, p, 3)
@@ -91,12 +93,17 @@ def test_skipped_crops_never_reach_used_pixels(mode):
     grid = PatchGrid.make((240, 320), 24, 16)
     used = np.zeros((240, 320), bool)
     used[130:200, 40:150] = rng.random((70, 110)) < 0.3
-    need = needed_patches(grid, used)
+    need = needed_patches(grid, used, mode)
     assert 0 < need.sum() < need.size
     scores = rng.normal(size=grid.shape)
     perturbed = scores + np.where(need, 0.0, rng.normal(size=grid.shape) * 100)
     a, b = unpatchify(scores, grid, mode), unpatchify(perturbed, grid, mode)
-    np.testing.assert_allclose(a[used], b[used], atol=1e-4)
+    np.testing.assert_array_equal(a[used], b[used])  # exact: a skipped crop has weight 0 there
+    # and no crop is encoded in vain: each needed one, alone, moves some used pixel
+    for i, j in zip(*np.nonzero(need)):
+        one_hot = np.zeros(grid.shape)
+        one_hot[i, j] = 1.0
+        assert unpatchify(one_hot, grid, mode)[used].max() > 0, (i, j)
 
 
 def test_batched_queries_match_single_queries():

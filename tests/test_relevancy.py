@@ -14,7 +14,7 @@ from gem_lite.perception.cameras import realsense_rig
 from gem_lite.perception.geometry import DEFAULT_GRID
 from gem_lite.perception.observation import CameraView, Observation
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
-from gem_lite.relevancy.multiview import fill_holes, fuse_views, lift_views, project_top_down
+from gem_lite.relevancy.multiview import fill_holes, fuse_views, lift_views, merged_index, project_top_down
 from gem_lite.relevancy.textual import normalize_map
 from gem_lite.relevancy.visual import (CALIBRATION_KINDS, CALIBRATION_WRONG, CropDatabase, crop_at, fuse_relevancy,
                                        query_crop, retrieval_threshold)
@@ -121,6 +121,9 @@ def test_literal_point_cloud_projection_equals_highest_merge(obs):
     b = fuse_views(obs, values, "highest")
     np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(a[np.isfinite(a)], b[np.isfinite(b)])
+    index = merged_index(obs)  # what the extractor computes once per observation
+    assert index.shape == obs.top_down.grid.shape and index.max() < len(vals)
+    np.testing.assert_array_equal(fuse_views(obs, values, "highest", index=index), b)
 
 
 def test_missing_depth_is_a_clear_error(obs):

@@ -27,6 +27,7 @@ at once, naming the cause and the fixes. There is no silent fallback to the bund
 """
 from __future__ import annotations
 
+import copy
 import os
 import time
 from dataclasses import dataclass, field
@@ -134,6 +135,7 @@ class ClipBackend:
         self.logit_scale = float(self.model.logit_scale.detach().exp())
         self._mean = torch.tensor(self.spec.mean, device=self.device).view(1, 3, 1, 1)
         self._std = torch.tensor(self.spec.std, device=self.device).view(1, 3, 1, 1)
+        self._encode_image = inference_tower(self.model)
 
     @torch.no_grad()
     def encode_text(self, texts: list[str]) -> torch.Tensor:
@@ -162,8 +164,10 @@ class ClipBackend:
             raise InputError(f"encode_images expects uint8 RGB in 0..255, got dtype {x.dtype}")
         x = x.to(self.device).permute(0, 3, 1, 2).float() / 255.0          # (N, 3, h, w)
         if x.shape[-2:] != (self.image_size, self.image_size):
+            # Antialiasing only matters when shrinking; enlarging (the 24 px relevancy crops) gives
+            # the same pixels either way (1e-7) and the plain kernel is faster.
             x = F.interpolate(x, size=(self.image_size, self.image_size), mode="bilinear",
-                              align_corners=False, antialias=True)         # (N, 3, S, S)
+                              align_corners=False, antialias=max(x.shape[-2:]) > self.image_size)  # (N, 3, S, S)
         return (x - self._mean) / self._std
 
     @torch.no_grad()
@@ -175,7 +179,7 @@ class ClipBackend:
         out = []
         for i in range(0, n, self.batch_size):
             x = self.preprocess(images[i:i + self.batch_size])
-            out.append(self.model.encode_image(x).float())
+            out.append(self._encode_image(x).float())
         return F.normalize(torch.cat(out), dim=-1)
 
     def unknown_words(self, text: str) -> list[str]:
@@ -195,6 +199,33 @@ class ClipBackend:
     def context_length(self) -> int | None:
         """Tokens the text tower reads; longer text is cut (tiny-sim: 16, real CLIP: 77)."""
         return getattr(self.tokenizer, "context_length", None)
+
+
+def inference_tower(model: torch.nn.Module):
+    """The image encoder ``encode_images`` calls: images (N, 3, S, S) -> (N, D) unnormalised.
+
+    A ResNet tower (open_clip's ``ModifiedResNet``: tiny-sim-v3 / v4, RN50) is replaced by a copy
+    whose every BatchNorm is folded into the convolution before it: in eval mode a BatchNorm is a
+    per-channel affine map, so the outputs agree to float rounding and the encoder, most of an
+    observation's time, does ~10 % less work (``benchmarks/bench_observation.py``). ``model`` itself
+    is left as loaded (it is saved and trained elsewhere). Other towers: ``model.encode_image``.
+    """
+    from open_clip.modified_resnet import Bottleneck, ModifiedResNet
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    if not isinstance(getattr(model, "visual", None), ModifiedResNet):
+        return model.encode_image
+    tower = copy.deepcopy(model.visual).eval()
+    for module in [tower, *(m for m in tower.modules() if isinstance(m, Bottleneck))]:  # the stem, the blocks
+        for i in (1, 2, 3):
+            conv, bn = getattr(module, f"conv{i}"), getattr(module, f"bn{i}")
+            setattr(module, f"conv{i}", fuse_conv_bn_eval(conv, bn))
+            setattr(module, f"bn{i}", torch.nn.Identity())
+        down = getattr(module, "downsample", None)
+        if down is not None:  # (avgpool, conv, bn)
+            down[1] = fuse_conv_bn_eval(down[1], down[2])
+            down[2] = torch.nn.Identity()
+    return tower
 
 
 _CACHE: dict[tuple, ClipBackend] = {}

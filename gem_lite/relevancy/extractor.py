@@ -24,7 +24,7 @@ from gem_lite.perception.observation import Observation
 
 from ..errors import InputError
 from .language import parse_instruction
-from .multiview import MERGE_MODES, check_depth, fill_holes, fuse_views, used_view_pixels
+from .multiview import MERGE_MODES, check_depth, fill_holes, fuse_views, merged_index, used_view_pixels
 from .patches import UNPATCHIFY_MODES, unpatchify
 from .textual import (PatchEmbeddings, embed_images, embed_patches, encode_phrases, normalize_map, smooth_map,
                       textual_relevancy, warn_unknown_words)
@@ -110,8 +110,8 @@ class ObservationPatches:
     """Cached E_patch of one observation, each part computed on first use.
 
     top_down: of the top-down colormap (Eq. 3, single-view Eq. 1, patch features).
-    views: of each camera view (multi-view Eq. 1), encoding only the crops whose pixels land in
-    the workspace grid (the rest of a view never reaches the top-down map).
+    views: of each camera view (multi-view Eq. 1), encoding only the crops whose score reaches, through
+    P^-1, a pixel that the top-down map reads (the rest of a view never reaches it).
     """
 
     def __init__(self, obs: Observation, backend, config: "RelevancyConfig"):
@@ -119,6 +119,7 @@ class ObservationPatches:
         self.view_obs = select_views(obs, config.view_names)  # the views Eq. 1 runs on
         self._top: PatchEmbeddings | None = None
         self._views: tuple[PatchEmbeddings, ...] | None = None
+        self._merged: np.ndarray | None = None
 
     @property
     def top_down(self) -> PatchEmbeddings:
@@ -136,8 +137,15 @@ class ObservationPatches:
             for view in obs.views:
                 check_depth(view)  # fail before spending time on the encoder
             self._views = tuple(embed_images(self._backend, [v.rgb for v in obs.views], p, s, cfg.batch_size,
-                                             used_view_pixels(obs)))
+                                             used_view_pixels(obs), cfg.unpatchify))
         return self._views
+
+    @property
+    def merged_index(self) -> np.ndarray:
+        """(Hg, Wg) ``multiview.merged_index`` of the views Eq. 1 runs on (the "highest" merge)."""
+        if self._merged is None:
+            self._merged = merged_index(self.view_obs)
+        return self._merged
 
 
 VIEW_ORDER = ("front", "left", "right")
@@ -220,7 +228,9 @@ class RelevancyExtractor:
             return textual_relevancy(patches.top_down, e_l, mode)  # Eq. 1 on o, the ablation
         per_view = [textual_relevancy(pv, e_l, mode) for pv in patches.views]  # Eq. 1 on each o^n: V (H_v, W_v)
         # lift every view's pixels to world points, merge, project top-down (Fig. 2b)
-        return fill_holes(fuse_views(patches.view_obs, per_view, self.config.view_merge), self.config.fill_holes)
+        merge = self.config.view_merge
+        index = patches.merged_index if merge == "highest" else None
+        return fill_holes(fuse_views(patches.view_obs, per_view, merge, index=index), self.config.fill_holes)
 
     def textual_map(self, obs: Observation, phrase: str, multi_view: bool | None = None) -> np.ndarray:
         """R_text: (H, W) float32 in [0, 1]."""

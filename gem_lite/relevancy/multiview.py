@@ -71,6 +71,17 @@ def project_top_down(points: np.ndarray, values: np.ndarray, grid: Grid, fill: f
     return gather(values.astype(np.float32), index, fill).astype(np.float32)
 
 
+def merged_index(obs: Observation) -> np.ndarray:
+    """(Hg, Wg) int64: per cell of ``obs.top_down.grid``, the highest point of the merged cloud as an
+    index into all views' pixels flattened in view order (-1 where none), i.e. the "highest" merge
+    of ``project_top_down(*lift_views(...))`` without the values. It depends on the depth only, so
+    the extractor computes it once per observation and every phrase is then one gather."""
+    for view in obs.views:
+        check_depth(view)
+    points = np.concatenate([view.points().reshape(-1, 3) for view in obs.views])
+    return top_down_index(points, obs.top_down.grid)
+
+
 def _view_indices(obs: Observation) -> tuple[np.ndarray, ...]:
     """Per view, its (Hg, Wg) cell-to-pixel index; cached on the observation when it was fused."""
     if obs.view_indices is not None and len(obs.view_indices) == len(obs.views):
@@ -92,20 +103,25 @@ def used_view_pixels(obs: Observation) -> tuple[np.ndarray, ...]:
 
 
 def fuse_views(obs: Observation, pixel_values: Sequence[np.ndarray], merge: str = "mean",
-               fill: float = np.nan) -> np.ndarray:
+               fill: float = np.nan, index: np.ndarray | None = None) -> np.ndarray:
     """Per-view pixel maps -> one top-down map on ``obs.top_down.grid`` (Fig. 2b).
 
-    pixel_values: one (H_v, W_v) map per ``obs.views`` entry, in view order. Returns (Hg, Wg) float32.
+    pixel_values: one (H_v, W_v) map per ``obs.views`` entry, in view order. index: the observation's
+    ``merged_index`` when the caller has it ("highest" only; computed here otherwise).
+    Returns (Hg, Wg) float32.
     """
     if merge not in MERGE_MODES:
         raise InputError(f"unknown merge {merge!r}; choose one of {MERGE_MODES}")
-    grid = obs.top_down.grid
-    if merge == "highest":
-        return project_top_down(*lift_views(obs.views, pixel_values), grid, fill)
+    if len(obs.views) != len(pixel_values):
+        raise InputError(f"{len(obs.views)} views but {len(pixel_values)} value maps")
     for view, value in zip(obs.views, pixel_values):
         check_depth(view)
         if value.shape != view.depth.shape:
             raise InputError(f"view {view.camera.name!r}: value map {value.shape} != image {view.depth.shape}")
+    grid = obs.top_down.grid
+    if merge == "highest":
+        values = np.concatenate([np.asarray(v, np.float32).reshape(-1) for v in pixel_values])
+        return gather(values, merged_index(obs) if index is None else index, fill).astype(np.float32)
     total = np.zeros(grid.shape, np.float64)
     count = np.zeros(grid.shape, np.int64)
     for index, value in zip(_view_indices(obs), pixel_values):

@@ -79,30 +79,28 @@ def patchify(image: np.ndarray, patch_size: int, stride: int) -> tuple[np.ndarra
     if image.ndim != 3:
         raise InputError(f"patchify expects an (H, W, C) image, got shape {image.shape}")
     grid = PatchGrid.make(image.shape[:2], patch_size, stride)
-    p = grid.patch_size
-    windows = np.lib.stride_tricks.sliding_window_view(image, (p, p), axis=(0, 1))  # (H', W', C, p, p)
-    crops = windows[grid.rows][:, grid.cols]  # (m, n, C, p, p)
-    crops = np.ascontiguousarray(crops.transpose(0, 1, 3, 4, 2))  # (m, n, p, p, C)
-    return crops.reshape(-1, p, p, image.shape[2]), grid
+    p, c = grid.patch_size, image.shape[2]
+    # A rendered view's RGB is a strided slice of its RGBA buffer; gathering crops from it costs
+    # ~35 ms a view against ~3 ms from a contiguous copy.
+    windows = np.lib.stride_tricks.sliding_window_view(np.ascontiguousarray(image), (p, p, c))  # (H', W', 1, p, p, C)
+    crops = windows[grid.rows][:, grid.cols, 0]  # (m, n, p, p, C), a copy
+    return crops.reshape(-1, p, p, c), grid
 
 
-def needed_patches(grid: PatchGrid, used: np.ndarray) -> np.ndarray:
-    """(m, n) bool: crops whose score can reach a pixel in ``used`` ((H, W) bool) through P^-1.
+def needed_patches(grid: PatchGrid, used: np.ndarray, mode: str = "mean") -> np.ndarray:
+    """(m, n) bool: crops whose score reaches a pixel in ``used`` ((H, W) bool) through the P^-1 of
+    ``mode``, i.e. has a nonzero weight there; the others need not be encoded.
 
-    A crop matters when a used pixel lies inside it ("mean") or within one stride of it (the
-    "bilinear" weights reach from a pixel to the crop centres less than one stride away), so the
-    test window is the crop grown by s on every side; crops outside it need not be encoded.
+    "mean": a crop reaches the pixels inside it. "bilinear": a crop centre reaches the pixels
+    between its neighbouring centres (less than one stride away), the border ones beyond it too.
+    Read off the separable operators themselves, so it is exact for both: a skipped crop's score
+    never moves a used pixel (``tests/test_patches.py``).
     """
-    h, w = grid.image_shape
-    if used.shape != (h, w):
+    if used.shape != grid.image_shape:
         raise InputError(f"used mask {used.shape} does not match the image {grid.image_shape}")
-    integral = np.zeros((h + 1, w + 1), np.int64)
-    integral[1:, 1:] = np.cumsum(np.cumsum(used, 0), 1)
-    p, s = grid.patch_size, grid.stride
-    r0, r1 = np.clip(grid.rows - s, 0, h), np.clip(grid.rows + p + s, 0, h)
-    c0, c1 = np.clip(grid.cols - s, 0, w), np.clip(grid.cols + p + s, 0, w)
-    count = (integral[r1][:, c1] - integral[r0][:, c1] - integral[r1][:, c0] + integral[r0][:, c0])
-    return count > 0
+    l_r, l_c = unpatchify_operators(grid, mode)  # (H, m), (W, n)
+    reach = (l_r > 0).astype(np.float32).T @ used.astype(np.float32) @ (l_c > 0).astype(np.float32)  # (m, n)
+    return reach > 0
 
 
 def _cover_matrix(length: int, starts: np.ndarray, p: int) -> np.ndarray:

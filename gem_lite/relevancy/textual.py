@@ -54,18 +54,20 @@ def _to_numpy(x) -> np.ndarray:
 
 
 def embed_patches(backend, image: np.ndarray, patch_size: int, stride: int, batch_size: int = 256,
-                  used: np.ndarray | None = None) -> PatchEmbeddings:
+                  used: np.ndarray | None = None, unpatchify_mode: str = "bilinear") -> PatchEmbeddings:
     """P then the CLIP image encoder: image (H, W, 3) uint8 -> PatchEmbeddings (m, n, D).
 
     used: optional (H, W) bool of the pixels that will be read (e.g. those of a camera view that
-    land in the workspace); crops that cannot reach them are not encoded (``needed_patches``).
+    land in the workspace); crops that cannot reach them through the P^-1 of ``unpatchify_mode``
+    are not encoded (``needed_patches``).
     Crops are encoded in batches of ``batch_size`` (the backend resizes each to its input size).
     """
-    return embed_images(backend, [image], patch_size, stride, batch_size, None if used is None else [used])[0]
+    return embed_images(backend, [image], patch_size, stride, batch_size, None if used is None else [used],
+                        unpatchify_mode)[0]
 
 
 def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride: int, batch_size: int = 256,
-                 used: Sequence[np.ndarray] | None = None) -> list[PatchEmbeddings]:
+                 used: Sequence[np.ndarray] | None = None, unpatchify_mode: str = "bilinear") -> list[PatchEmbeddings]:
     """``embed_patches`` of several images, their crops pooled into shared encoder batches."""
     crops, grids, encoded = [], [], []
     for i, image in enumerate(images):
@@ -74,7 +76,7 @@ def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride:
         c, grid = patchify(image, patch_size, stride)  # (m * n, p, p, 3)
         crops.append(c)
         grids.append(grid)
-        encoded.append(np.ones(grid.shape, bool) if used is None else needed_patches(grid, used[i]))
+        encoded.append(np.ones(grid.shape, bool) if used is None else needed_patches(grid, used[i], unpatchify_mode))
     all_crops = np.concatenate(crops)
     todo = np.flatnonzero(np.concatenate([e.reshape(-1) for e in encoded]))
     emb = np.zeros((len(all_crops), backend.embed_dim), np.float32)  # skipped crops stay 0 (cosine 0)

@@ -1,0 +1,76 @@
+"""Time per observation of the relevancy extractor (issue goal: <= 1 s with two threads).
+
+    python benchmarks/bench_observation.py [--threads 1 2] [--per-task 3] [--backend tiny-sim-v3]
+
+One observation's work as an agent step does it: ``RelevancyExtractor.maps`` for the pick and the
+place phrase on a fresh observation (Eq. 1 on the three camera views, fused top-down) plus the
+top-down crops that the visual map (Eq. 3) reads, cache empty. Val scenes of four tasks
+(``--per-task`` seeds each), median over them, for each thread count in turn, after one warm-up
+observation. Each row splits the time into its stages: encoding the view crops, encoding the
+top-down crops, and the rest (P^-1, the multi-view fusion, smoothing, normalisation; the text
+tower is cached after the warm-up). The load average is printed with every row: on a shared
+machine the figures are only as good as the cores are free.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+import warnings
+
+import numpy as np
+import torch
+
+from gem_lite.clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
+from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
+from gem_lite.relevancy.language import parse_instruction
+from gem_lite.sim.env import Environment
+from gem_lite.sim.seeds import split_seeds
+
+TASKS = ("put-block-in-bowl-seen-colors", "towers-of-hanoi-seq-seen-colors", "align-rope",
+         "assembling-kits-seq-seen-colors")
+
+
+def observation_seconds(backend, obs, pick: str, place: str) -> tuple[float, float, float]:
+    """(view crops, top-down crops, the rest) seconds of one fresh observation, in that order."""
+    ex = RelevancyExtractor(backend, RelevancyConfig(), None)
+    t0 = time.perf_counter()
+    patches = ex.patch_embeddings(obs)
+    patches.views  # noqa: B018  (the property encodes on first use)
+    t1 = time.perf_counter()
+    patches.top_down  # noqa: B018
+    t2 = time.perf_counter()
+    ex.maps(obs, pick, place)
+    return t1 - t0, t2 - t1, time.perf_counter() - t2
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--per-task", type=int, default=3, help="val seeds per task (default 3)")
+    ap.add_argument("--backend", default=DEFAULT_BACKEND, choices=[k for k, b in BACKENDS.items() if b.tag is None])
+    args = ap.parse_args()
+    warnings.simplefilter("ignore", UserWarning)
+    backend = load_backend(args.backend)
+    with Environment() as env:
+        scenes = []
+        for task in TASKS:
+            for seed in split_seeds("val", args.per_task):
+                obs, info = env.reset(task, seed, "val")
+                goals = parse_instruction(info["instruction"])
+                scenes.append((obs, goals.pick, goals.place))
+    print(f"bench_observation: {args.backend}, {len(scenes)} val observations ({', '.join(TASKS)}), "
+          "two phrases, three views + top-down, fresh cache")
+    for threads in args.threads:
+        torch.set_num_threads(threads)
+        observation_seconds(backend, *scenes[0])  # warm-up: kernels, the text tower
+        parts = np.asarray([observation_seconds(backend, *s) for s in scenes])  # (N, 3)
+        total = parts.sum(1)
+        views, top, rest = np.median(parts, 0)
+        print(f"threads {threads}: median {np.median(total):.2f} s per observation (min {total.min():.2f}, "
+              f"max {total.max():.2f}); stages (medians): view crops {views:.2f} s, top-down crops {top:.2f} s, "
+              f"fusion and the rest {rest:.2f} s; load average {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
