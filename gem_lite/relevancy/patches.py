@@ -87,7 +87,7 @@ def patchify(image: np.ndarray, patch_size: int, stride: int) -> tuple[np.ndarra
     return crops.reshape(-1, p, p, c), grid
 
 
-def needed_patches(grid: PatchGrid, used: np.ndarray, mode: str = "mean") -> np.ndarray:
+def needed_patches(grid: PatchGrid, used: np.ndarray, mode: str) -> np.ndarray:
     """(m, n) bool: crops whose score reaches a pixel in ``used`` ((H, W) bool) through the P^-1 of
     ``mode``, i.e. has a nonzero weight there; the others need not be encoded.
 
@@ -99,8 +99,8 @@ def needed_patches(grid: PatchGrid, used: np.ndarray, mode: str = "mean") -> np.
     if used.shape != grid.image_shape:
         raise InputError(f"used mask {used.shape} does not match the image {grid.image_shape}")
     l_r, l_c = unpatchify_operators(grid, mode)  # (H, m), (W, n)
-    reach = (l_r > 0).astype(np.float32).T @ used.astype(np.float32) @ (l_c > 0).astype(np.float32)  # (m, n)
-    return reach > 0
+    rows = np.einsum("hm,hw->mw", (l_r > 0).astype(np.float32), used.astype(np.float32))  # einsum: see unpatchify
+    return np.einsum("mw,wn->mn", rows, (l_c > 0).astype(np.float32)) > 0
 
 
 def _cover_matrix(length: int, starts: np.ndarray, p: int) -> np.ndarray:
