@@ -75,6 +75,7 @@ VARIANTS = {
     "tau=0.975": dict(retrieval_threshold=0.975),
     "tau=0.99": dict(retrieval_threshold=0.99),
     "views p=16 s=8": dict(view_patch_size=16, view_stride=8),
+    "views p=16 s=16": dict(view_patch_size=16, view_stride=16),
     "views p=24 s=24": dict(view_patch_size=24, view_stride=24),
     "views p=32 s=32": dict(view_patch_size=32, view_stride=32),
     "unpatchify mean": dict(unpatchify="mean"),
