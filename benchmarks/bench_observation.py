@@ -21,11 +21,10 @@ import warnings
 import numpy as np
 import torch
 
+from bench_relevancy import render_scenes  # the same scenes, seeds and goals as the relevancy bench
 from gem_lite.clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
-from gem_lite.relevancy.language import parse_instruction
 from gem_lite.sim.env import Environment
-from gem_lite.sim.seeds import split_seeds
 
 TASKS = ("put-block-in-bowl-seen-colors", "towers-of-hanoi-seq-seen-colors", "align-rope",
          "assembling-kits-seq-seen-colors")
@@ -53,12 +52,8 @@ def main() -> None:
     warnings.simplefilter("ignore", UserWarning)
     backend = load_backend(args.backend)
     with Environment() as env:
-        scenes = []
-        for task in TASKS:
-            for seed in split_seeds("val", args.per_task):
-                obs, info = env.reset(task, seed, "val")
-                goals = parse_instruction(info["instruction"])
-                scenes.append((obs, goals.pick, goals.place))
+        rendered = render_scenes(env, list(TASKS), args.per_task, "val")
+    scenes = [(obs, goals.pick, goals.place) for task in TASKS for obs, _, goals, _ in rendered[task]]
     print(f"bench_observation: {args.backend}, {len(scenes)} val observations ({', '.join(TASKS)}), "
           "two phrases, three views + top-down, fresh cache")
     for threads in args.threads:

@@ -53,16 +53,21 @@ def lift_views(views: Sequence[CameraView], pixel_values: Sequence[np.ndarray]) 
     views: V camera views. pixel_values: V arrays (H_v, W_v), e.g. Eq. 1 maps of each view.
     Returns (points (N, 3) float32 world metres, values (N,) float32), N = sum of H_v * W_v.
     """
+    check_values(views, pixel_values)
+    pts = [view.points().reshape(-1, 3) for view in views]
+    vals = [np.asarray(value, dtype=np.float32).reshape(-1) for value in pixel_values]
+    return np.concatenate(pts), np.concatenate(vals)
+
+
+def check_values(views: Sequence[CameraView], pixel_values: Sequence[np.ndarray]) -> None:
+    """Raise a clear error unless there is one value map per view, each of its view's image size,
+    and every view can be lifted to world points (``check_depth``)."""
     if len(views) != len(pixel_values):
         raise InputError(f"{len(views)} views but {len(pixel_values)} value maps")
-    pts, vals = [], []
     for view, value in zip(views, pixel_values):
         check_depth(view)
         if value.shape != view.depth.shape:
             raise InputError(f"view {view.camera.name!r}: value map {value.shape} != image {view.depth.shape}")
-        pts.append(view.points().reshape(-1, 3))
-        vals.append(np.asarray(value, dtype=np.float32).reshape(-1))
-    return np.concatenate(pts), np.concatenate(vals)
 
 
 def project_top_down(points: np.ndarray, values: np.ndarray, grid: Grid, fill: float = np.nan) -> np.ndarray:
@@ -112,12 +117,7 @@ def fuse_views(obs: Observation, pixel_values: Sequence[np.ndarray], merge: str 
     """
     if merge not in MERGE_MODES:
         raise InputError(f"unknown merge {merge!r}; choose one of {MERGE_MODES}")
-    if len(obs.views) != len(pixel_values):
-        raise InputError(f"{len(obs.views)} views but {len(pixel_values)} value maps")
-    for view, value in zip(obs.views, pixel_values):
-        check_depth(view)
-        if value.shape != view.depth.shape:
-            raise InputError(f"view {view.camera.name!r}: value map {value.shape} != image {view.depth.shape}")
+    check_values(obs.views, pixel_values)
     grid = obs.top_down.grid
     if merge == "highest":
         values = np.concatenate([np.asarray(v, np.float32).reshape(-1) for v in pixel_values])
