@@ -1,6 +1,6 @@
 """Time per observation of the relevancy extractor (issue goal: <= 1 s with two threads).
 
-    python benchmarks/bench_observation.py [--threads 1 2] [--per-task 3] [--backend tiny-sim-v3]
+    python benchmarks/bench_observation.py [--threads 1 2] [--per-task 3] [--backend tiny-sim-v3] [--paired]
 
 One observation's work as an agent step does it: ``RelevancyExtractor.maps`` for the pick and the
 place phrase on a fresh observation (Eq. 1 on the three camera views, fused top-down) plus the
@@ -10,6 +10,10 @@ observation. Each row splits the time into its stages: encoding the view crops, 
 top-down crops, and the rest (P^-1, the multi-view fusion, smoothing, normalisation; the text
 tower is cached after the warm-up). The load average is printed with every row: on a shared
 machine the figures are only as good as the cores are free.
+
+``--paired`` also times every observation a second time with each crop encoded, repeats included
+(``textual.distinct_crops`` switched off), alternating the order, and prints the median ratio of
+the pairs: a comparison the host's drift from minute to minute cannot fake.
 """
 from __future__ import annotations
 
@@ -17,12 +21,14 @@ import argparse
 import os
 import time
 import warnings
+from unittest import mock
 
 import numpy as np
 import torch
 
 from bench_relevancy import render_scenes  # the same scenes, seeds and goals as the relevancy bench
 from gem_lite.clip.backends import BACKENDS, DEFAULT_BACKEND, load_backend
+from gem_lite.relevancy import textual
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.sim.env import Environment
 
@@ -43,11 +49,31 @@ def observation_seconds(backend, obs, pick: str, place: str) -> tuple[float, flo
     return t1 - t0, t2 - t1, time.perf_counter() - t2
 
 
+def every_crop(crops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``distinct_crops`` that treats every crop as distinct (the encoder sees the repeats too)."""
+    return np.arange(len(crops)), np.arange(len(crops))
+
+
+def paired_ratio(backend, scenes) -> tuple[float, float, float]:
+    """(median seconds reusing identical crops, median encoding every crop, median ratio of the pairs)."""
+    reuse, every = [], []
+    for i, scene in enumerate(scenes):
+        for encode_all in ((False, True) if i % 2 == 0 else (True, False)):  # alternate which runs first
+            if encode_all:
+                with mock.patch.object(textual, "distinct_crops", every_crop):
+                    every.append(sum(observation_seconds(backend, *scene)))
+            else:
+                reuse.append(sum(observation_seconds(backend, *scene)))
+    reuse, every = np.asarray(reuse), np.asarray(every)
+    return float(np.median(reuse)), float(np.median(every)), float(np.median(reuse / every))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--per-task", type=int, default=3, help="val seeds per task (default 3)")
     ap.add_argument("--backend", default=DEFAULT_BACKEND, choices=[k for k, b in BACKENDS.items() if b.tag is None])
+    ap.add_argument("--paired", action="store_true", help="also time each observation encoding every crop (see above)")
     args = ap.parse_args()
     warnings.simplefilter("ignore", UserWarning)
     backend = load_backend(args.backend)
@@ -65,6 +91,10 @@ def main() -> None:
         print(f"threads {threads}: median {np.median(total):.2f} s per observation (min {total.min():.2f}, "
               f"max {total.max():.2f}); stages (medians): view crops {views:.2f} s, top-down crops {top:.2f} s, "
               f"fusion and the rest {rest:.2f} s; load average {os.getloadavg()[0]:.1f}")
+        if args.paired:
+            reuse, every, ratio = paired_ratio(backend, scenes)
+            print(f"  paired, {len(scenes)} pairs: identical crops encoded once {reuse:.2f} s, every crop "
+                  f"{every:.2f} s, median ratio {ratio:.2f}; load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from gem_lite.perception.geometry import DEFAULT_GRID
 from gem_lite.perception.observation import CameraView, Observation
 from gem_lite.relevancy.extractor import RelevancyConfig, RelevancyExtractor
 from gem_lite.relevancy.multiview import fill_holes, fuse_views, lift_views, merged_index, project_top_down
-from gem_lite.relevancy.textual import normalize_map
+from gem_lite.relevancy.textual import embed_images, normalize_map
 from gem_lite.relevancy.visual import (CALIBRATION_KINDS, CALIBRATION_WRONG, CropDatabase, crop_at, fuse_relevancy,
                                        query_crop, retrieval_threshold)
 from gem_lite.sim.colors import TRAIN_COLORS
@@ -184,6 +184,36 @@ def test_patch_embeddings_are_cached_per_observation(obs):
     assert feats.shape == (4, 20, 10)
     ex.maps(make_obs(), "red block", "blue bowl")  # another observation is encoded again
     assert backend.image_calls > calls
+
+
+class RecordingCLIP(ColourCLIP):
+    """ColourCLIP that keeps every crop it was asked to encode."""
+
+    def __init__(self):
+        super().__init__()
+        self.seen = []
+
+    def encode_images(self, images):
+        self.seen.extend(np.asarray(images))
+        return super().encode_images(images)
+
+
+def test_identical_crops_are_encoded_once_and_share_the_embedding_they_would_get_alone():
+    image = np.full((64, 80, 3), TABLE_RGB, np.uint8)  # a plain table with a red and a blue square
+    image[10:22, 14:26] = COLOURS["red"]
+    image[40:52, 50:60] = COLOURS["blue"]
+    p, s = 16, 8
+    windows = [image[r:r + p, c:c + p] for r in range(0, 64 - p + 1, s) for c in range(0, 80 - p + 1, s)]
+    distinct = {w.tobytes() for w in windows}
+    assert len(distinct) < len(windows)  # the plain table repeats: the check below is not trivial
+    backend = RecordingCLIP()
+    emb = embed_images(backend, [image, image], p, s, batch_size=7)  # the second image repeats every crop
+    assert len(backend.seen) == len(distinct) == len({c.tobytes() for c in backend.seen})
+    alone = RecordingCLIP()
+    for e in emb:
+        flat = e.embeddings.reshape(len(windows), -1)
+        for w, row in zip(windows, flat):
+            np.testing.assert_allclose(row, alone.encode_images(w[None])[0], atol=1e-6)
 
 
 def test_unknown_words_warn_but_return_a_map(obs):

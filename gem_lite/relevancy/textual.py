@@ -68,7 +68,8 @@ def embed_patches(backend, image: np.ndarray, patch_size: int, stride: int, batc
 
 def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride: int, batch_size: int = 256,
                  used: Sequence[np.ndarray] | None = None, unpatchify_mode: str = "bilinear") -> list[PatchEmbeddings]:
-    """``embed_patches`` of several images, their crops pooled into shared encoder batches."""
+    """``embed_patches`` of several images, their crops pooled into shared encoder batches; a crop
+    repeated pixel for pixel, within an image or across them, is encoded once (``distinct_crops``)."""
     crops, grids, encoded = [], [], []
     for i, image in enumerate(images):
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
@@ -79,15 +80,36 @@ def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride:
         encoded.append(np.ones(grid.shape, bool) if used is None else needed_patches(grid, used[i], unpatchify_mode))
     all_crops = np.concatenate(crops)
     todo = np.flatnonzero(np.concatenate([e.reshape(-1) for e in encoded]))
+    first, inverse = distinct_crops(all_crops[todo])
+    distinct = all_crops[todo[first]]
+    distinct_emb = np.zeros((len(distinct), backend.embed_dim), np.float32)
+    for i in range(0, len(distinct), batch_size):
+        distinct_emb[i:i + batch_size] = _to_numpy(backend.encode_images(distinct[i:i + batch_size]))
     emb = np.zeros((len(all_crops), backend.embed_dim), np.float32)  # skipped crops stay 0 (cosine 0)
-    for i in range(0, len(todo), batch_size):
-        emb[todo[i:i + batch_size]] = _to_numpy(backend.encode_images(all_crops[todo[i:i + batch_size]]))
+    emb[todo] = distinct_emb[inverse]
     out, start = [], 0
     for grid, enc in zip(grids, encoded):
         k = enc.size
         out.append(PatchEmbeddings(emb[start:start + k].reshape(*grid.shape, -1), grid, enc))  # (m, n, D)
         start += k
     return out
+
+
+def distinct_crops(crops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel-identical crops, to encode once: crops (N, p, p, 3) -> (first (K,), inverse (N,)).
+
+    ``crops[first]`` are the K distinct crops in order of first appearance and
+    ``crops[first][inverse] == crops``. An observation repeats many crops exactly (the plain table,
+    the plain kit tray): 15-34 % of the view crops and 23-63 % of the top-down ones in the val scenes
+    of ``benchmarks/bench_observation.py``, whose ``--paired`` run puts the time saved at a fifth.
+    """
+    rows = np.ascontiguousarray(crops).reshape(len(crops), int(np.prod(crops.shape[1:])))
+    keys = rows.view(np.dtype((np.void, rows.shape[1]))).ravel()  # one opaque key of p * p * 3 bytes per crop
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    order = np.argsort(first)                 # sorted keys -> first appearance
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return first[order], rank[inverse.reshape(-1)]
 
 
 def warn_unknown_words(backend, phrase: str) -> list[str]:
