@@ -240,7 +240,8 @@ def main() -> None:
     print_rates(f"default {base}; {load_avg()}", default)
     print_misses(default)
     for name, cfg in configs.items():
-        print_rates(f"{name}; {load_avg()}", evaluate_config(backend, cfg, scenes, databases))
+        rates = evaluate_config(backend, cfg, scenes, databases)
+        print_rates(f"{name}; {load_avg()}", rates)  # the load while it ran, as for the default row
     if not args.no_vit:
         time_vit(scenes)
 
