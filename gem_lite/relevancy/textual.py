@@ -98,7 +98,7 @@ def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride:
 def distinct_crops(crops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pixel-identical crops, to encode once: crops (N, p, p, 3) -> (first (K,), inverse (N,)).
 
-    ``crops[first]`` are the K distinct crops in order of first appearance and
+    ``crops[first]`` are the K distinct crops (in the order of their bytes) and
     ``crops[first][inverse] == crops``. An observation repeats many crops exactly (the plain table,
     the plain kit tray): 15-34 % of the view crops and 23-63 % of the top-down ones in the val scenes
     of ``benchmarks/bench_observation.py``, whose ``--paired`` run puts the time saved at a fifth.
@@ -106,10 +106,7 @@ def distinct_crops(crops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     rows = np.ascontiguousarray(crops).reshape(len(crops), int(np.prod(crops.shape[1:])))
     keys = rows.view(np.dtype((np.void, rows.shape[1]))).ravel()  # one opaque key of p * p * 3 bytes per crop
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    order = np.argsort(first)                 # sorted keys -> first appearance
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return first[order], rank[inverse.reshape(-1)]
+    return first, inverse.reshape(-1)
 
 
 def warn_unknown_words(backend, phrase: str) -> list[str]:
