@@ -13,7 +13,8 @@ machine the figures are only as good as the cores are free.
 
 ``--paired`` also times every observation a second time with each crop encoded, repeats included
 (``textual.distinct_crops`` switched off), alternating the order, and prints the median ratio of
-the pairs: a comparison the host's drift from minute to minute cannot fake.
+the pairs: the two halves of a pair run seconds apart, so the host's drift from minute to minute
+hardly enters it.
 """
 from __future__ import annotations
 
