@@ -216,6 +216,30 @@ def test_identical_crops_are_encoded_once_and_share_the_embedding_they_would_get
             np.testing.assert_allclose(row, alone.encode_images(w[None])[0], atol=1e-6)
 
 
+def test_within_an_episode_a_crop_met_before_is_not_encoded_again(obs):
+    moved = make_obs([SQUARES[0], ("blue", (0.55, 0.25), 0.05), SQUARES[2]])  # the next step: the bowl moved
+    backend = RecordingCLIP()
+    ex = RelevancyExtractor(backend, RelevancyConfig())
+    with ex.episode():
+        ex.maps(obs, "red block", "blue bowl")
+        ex.patch_features(obs)
+        first = {c.tobytes() for c in backend.seen}
+        n_first = len(backend.seen)
+        maps = ex.maps(moved, "red block", "blue bowl")
+        features = ex.patch_features(moved)
+    later = backend.seen[n_first:]
+    fresh_backend = RecordingCLIP()
+    fresh = RelevancyExtractor(fresh_backend, RelevancyConfig())
+    expected, expected_features = fresh.maps(moved, "red block", "blue bowl"), fresh.patch_features(moved)
+    assert 0 < len(later) < len(fresh_backend.seen)  # the table and the squares that stayed are reused
+    assert not first & {c.tobytes() for c in later}  # nothing met in the first step is encoded again
+    np.testing.assert_array_equal(maps.stack(), expected.stack())
+    np.testing.assert_array_equal(features, expected_features)
+    n_episode = len(backend.seen)
+    ex.maps(make_obs(), "red block", "blue bowl")  # after the episode: the first step's pixels are encoded anew
+    assert len(backend.seen) > n_episode
+
+
 def test_unknown_words_warn_but_return_a_map(obs):
     ex = RelevancyExtractor(ColourCLIP(), RelevancyConfig(multi_view=False))
     with pytest.warns(UserWarning, match=r"does not know the word\(s\) \['banana'\]"):
@@ -370,6 +394,23 @@ def test_tiny_sim_fused_multiview_argmax_on_named_object(env, name):
         hits.append(argmax_on_target(maps.pick.fused, seg, info["pick_bodies"])[1])
         hits.append(argmax_on_target(maps.place.fused, seg, info["place_bodies"])[1])
     assert np.mean(hits) >= 0.75, hits
+
+
+def test_tiny_sim_maps_within_an_episode_match_a_fresh_extractor(env):
+    """The crops the later step shares with the first are taken from the episode's cache; the maps
+    may differ only by the image tower's rounding at another batch size (measured: not at all)."""
+    from gem_lite.sim.rollout import Oracle, run_episode
+
+    backend = _tiny_sim("tiny-sim-v3")
+    record = run_episode(env, Oracle(env), "put-block-in-bowl-seen-colors", 1, "val", keep_observations=True)
+    first, later = record.observations[0], record.observations[1]
+    ex = RelevancyExtractor(backend, RelevancyConfig())
+    with ex.episode():
+        ex.maps(first, "red block", "blue bowl")
+        within = ex.maps(later, "red block", "blue bowl").stack()
+    fresh = RelevancyExtractor(backend, RelevancyConfig()).maps(later, "red block", "blue bowl").stack()
+    np.testing.assert_allclose(within, fresh, atol=1e-6)
+    assert [np.argmax(m) for m in within] == [np.argmax(m) for m in fresh]
 
 
 def test_view_subset_uses_only_the_named_views(obs):

@@ -1,4 +1,6 @@
 """The simulator: oracle success, determinism, observations, colour splits, bad input, leaks."""
+import contextlib
+
 import numpy as np
 import pybullet as p
 import pytest
@@ -27,6 +29,31 @@ def test_same_seed_same_scene_demo_and_observation(env):
         assert all(np.array_equal(va.depth, vb.depth) for va, vb in zip(oa.views, ob.views))
     other = run_episode(env, Oracle(env), VARIANTS[1], 10009, "test")
     assert other.infos[0]["objects"] != a.infos[0]["objects"]
+
+
+def test_run_episode_runs_each_episode_inside_the_policys_episode_context(env):
+    class Scoped(Oracle):  # the oracle, recording when it acts and when an episode's context is open
+        def __init__(self, env):
+            super().__init__(env)
+            self.events, self.open = [], False
+
+        @contextlib.contextmanager
+        def episode(self):
+            self.events.append("enter")
+            self.open = True
+            yield
+            self.open = False
+            self.events.append("exit")
+
+        def __call__(self, obs, info):
+            self.events.append("act" if self.open else "act outside")
+            return super().__call__(obs, info)
+
+    policy = Scoped(env)
+    for seed in (10001, 10003):
+        run_episode(env, policy, VARIANTS[0], seed, "test")
+    assert "act outside" not in policy.events and policy.events.count("act") >= 2
+    assert [e for e in policy.events if e != "act"] == ["enter", "exit"] * 2  # once per episode, closed
 
 
 def test_fused_heightmap_matches_known_heights(env):

@@ -8,13 +8,15 @@
 All maps are (H, W) float32 in [0, 1] on ``obs.top_down.grid`` (rows along world y, columns along
 world x): raw cosines, the multi-view textual map Gaussian-smoothed (``smooth_sigma``, a kit
 addition: it moves the peak from a small object's edge onto it), then normalised as ``textual.normalize_map`` documents. Patch embeddings are computed once per
-observation and cached (an LRU keyed by object identity), so any number of phrases is nearly free.
+observation and cached (an LRU keyed by object identity), so any number of phrases is nearly free;
+within ``episode()`` a crop already encoded for an earlier observation is not encoded again.
 
 Shapes: H, W top-down grid (320, 160); m, n crop grid (19, 9 at p = 32, s = 16); D embed width.
 """
 from __future__ import annotations
 
 from collections import OrderedDict
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +28,7 @@ from ..errors import InputError
 from .language import parse_instruction
 from .multiview import MERGE_MODES, check_depth, fill_holes, fuse_views, merged_index, used_view_pixels
 from .patches import UNPATCHIFY_MODES, unpatchify
-from .textual import (PatchEmbeddings, embed_images, embed_patches, encode_phrases, normalize_map, smooth_map,
+from .textual import (CropCache, PatchEmbeddings, embed_images, embed_patches, encode_phrases, normalize_map, smooth_map,
                       textual_relevancy, warn_unknown_words)
 from .visual import CropDatabase, Retrieval, fuse_relevancy, query_crop, retrieval_threshold, visual_relevancy
 
@@ -114,8 +116,8 @@ class ObservationPatches:
     P^-1, a pixel that the top-down map reads (the rest of a view never reaches it).
     """
 
-    def __init__(self, obs: Observation, backend, config: "RelevancyConfig"):
-        self._obs, self._backend, self._cfg = obs, backend, config
+    def __init__(self, obs: Observation, backend, config: "RelevancyConfig", crops: CropCache | None = None):
+        self._obs, self._backend, self._cfg, self._crops = obs, backend, config, crops
         self.view_obs = select_views(obs, config.view_names)  # the views Eq. 1 runs on
         self._top: PatchEmbeddings | None = None
         self._views: tuple[PatchEmbeddings, ...] | None = None
@@ -126,7 +128,7 @@ class ObservationPatches:
         if self._top is None:
             cfg = self._cfg
             self._top = embed_patches(self._backend, self._obs.top_down.colormap, cfg.patch_size, cfg.stride,
-                                      cfg.batch_size)
+                                      cfg.batch_size, cache=self._crops)
         return self._top
 
     @property
@@ -137,7 +139,7 @@ class ObservationPatches:
             for view in obs.views:
                 check_depth(view)  # fail before spending time on the encoder
             self._views = tuple(embed_images(self._backend, [v.rgb for v in obs.views], p, s, cfg.batch_size,
-                                             used_view_pixels(obs), cfg.unpatchify))
+                                             used_view_pixels(obs), cfg.unpatchify, self._crops))
         return self._views
 
     @property
@@ -185,6 +187,7 @@ class RelevancyExtractor:
             raise InputError(f"crop database built with {database.backend!r}, extractor uses {backend.name!r}")
         self.database = database
         self._patches: OrderedDict[int, tuple[Observation, ObservationPatches]] = OrderedDict()
+        self._crops: CropCache | None = None  # set inside ``episode()``
         self._text: dict[str, np.ndarray] = {}
 
     # -- cached embeddings ---------------------------------------------------------------------
@@ -195,11 +198,26 @@ class RelevancyExtractor:
         if hit is not None and hit[0] is obs:  # identity check: ids are reused after garbage collection
             self._patches.move_to_end(key)
             return hit[1]
-        result = ObservationPatches(obs, self.backend, self.config)
+        result = ObservationPatches(obs, self.backend, self.config, self._crops)
         self._patches[key] = (obs, result)
         while len(self._patches) > max(1, self.config.cache_size):
             self._patches.popitem(last=False)
         return result
+
+    @contextmanager
+    def episode(self):
+        """Share crop embeddings among the observations of one episode: a crop met before in the block,
+        pixel for pixel, is not encoded again (``textual.CropCache``). An episode's observations repeat
+        most crops (the table, what did not move): in a towers-of-hanoi-seq val episode the first has
+        427 distinct crops and each later one 168-243 not met before. Scoped to an episode so that its
+        maps never depend on the episodes a process ran before it (scores stay independent of
+        ``--workers``); within it they can differ from a fresh extractor's only by the image tower's
+        rounding at another batch size (~1e-7)."""
+        outer, self._crops = self._crops, {}
+        try:
+            yield self
+        finally:
+            self._crops = outer
 
     def patch_features(self, obs: Observation) -> np.ndarray:
         """(D, m, n) float32 top-down patch-embedding grid."""

@@ -54,22 +54,26 @@ def _to_numpy(x) -> np.ndarray:
 
 
 def embed_patches(backend, image: np.ndarray, patch_size: int, stride: int, batch_size: int = 256,
-                  used: np.ndarray | None = None, unpatchify_mode: str = "bilinear") -> PatchEmbeddings:
+                  used: np.ndarray | None = None, unpatchify_mode: str = "bilinear",
+                  cache: CropCache | None = None) -> PatchEmbeddings:
     """P then the CLIP image encoder: image (H, W, 3) uint8 -> PatchEmbeddings (m, n, D).
 
     used: optional (H, W) bool of the pixels that will be read (e.g. those of a camera view that
     land in the workspace); crops that cannot reach them through the P^-1 of ``unpatchify_mode``
     are not encoded (``needed_patches``).
-    Crops are encoded in batches of ``batch_size`` (the backend resizes each to its input size).
+    Crops are encoded in batches of ``batch_size`` (``encode_crops``; the backend resizes each to its
+    input size), those in ``cache`` taken from it.
     """
     return embed_images(backend, [image], patch_size, stride, batch_size, None if used is None else [used],
-                        unpatchify_mode)[0]
+                        unpatchify_mode, cache)[0]
 
 
 def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride: int, batch_size: int = 256,
-                 used: Sequence[np.ndarray] | None = None, unpatchify_mode: str = "bilinear") -> list[PatchEmbeddings]:
+                 used: Sequence[np.ndarray] | None = None, unpatchify_mode: str = "bilinear",
+                 cache: CropCache | None = None) -> list[PatchEmbeddings]:
     """``embed_patches`` of several images, their crops pooled into shared encoder batches; a crop
-    repeated pixel for pixel, within an image or across them, is encoded once (``distinct_crops``)."""
+    repeated pixel for pixel, within an image or across them, is encoded once (``distinct_crops``),
+    and not at all when ``cache`` holds it."""
     crops, grids, encoded = [], [], []
     for i, image in enumerate(images):
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
@@ -81,10 +85,7 @@ def embed_images(backend, images: Sequence[np.ndarray], patch_size: int, stride:
     all_crops = np.concatenate(crops)
     todo = np.flatnonzero(np.concatenate([e.reshape(-1) for e in encoded]))
     first, inverse = distinct_crops(all_crops[todo])
-    distinct = all_crops[todo[first]]
-    distinct_emb = np.zeros((len(distinct), backend.embed_dim), np.float32)
-    for i in range(0, len(distinct), batch_size):
-        distinct_emb[i:i + batch_size] = _to_numpy(backend.encode_images(distinct[i:i + batch_size]))
+    distinct_emb = encode_crops(backend, all_crops[todo[first]], batch_size, cache)
     emb = np.zeros((len(all_crops), backend.embed_dim), np.float32)  # skipped crops stay 0 (cosine 0)
     emb[todo] = distinct_emb[inverse]
     out, start = [], 0
@@ -107,6 +108,28 @@ def distinct_crops(crops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     keys = rows.view(np.dtype((np.void, rows.shape[1]))).ravel()  # one opaque key of p * p * 3 bytes per crop
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     return first, inverse.reshape(-1)
+
+
+CropCache = dict[bytes, np.ndarray]
+"""Embeddings (D,) of crops already encoded, keyed by the crops' bytes (square crops: a key's length
+fixes p; one backend's). ``RelevancyExtractor.episode`` keeps one for the observations of an episode."""
+
+
+def encode_crops(backend, crops: np.ndarray, batch_size: int, cache: CropCache | None = None) -> np.ndarray:
+    """The image tower on crops (K, p, p, 3) uint8 -> (K, D) float32 unit rows, in batches of
+    ``batch_size``; the rows ``cache`` holds are copied from it, the others encoded and added to it."""
+    if cache is None:
+        keys, todo = [], np.arange(len(crops))
+    else:
+        keys = [c.tobytes() for c in crops]
+        todo = np.asarray([i for i, key in enumerate(keys) if key not in cache], dtype=np.int64)
+    emb = np.zeros((len(crops), backend.embed_dim), np.float32)
+    for i in range(0, len(todo), batch_size):
+        rows = todo[i:i + batch_size]
+        emb[rows] = _to_numpy(backend.encode_images(crops[rows]))
+    for i, key in enumerate(keys):  # a new row is kept, a cached one copied in
+        emb[i] = cache.setdefault(key, emb[i].copy())
+    return emb
 
 
 def warn_unknown_words(backend, phrase: str) -> list[str]:

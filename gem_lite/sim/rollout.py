@@ -1,6 +1,8 @@
 """Running policies in the simulator: episodes, evaluation (the benchmark score) and demo collection.
 
-A policy is any callable ``policy(obs, info) -> Action | None`` (None = give up, the episode ends).
+A policy is any callable ``policy(obs, info) -> Action | None`` (None = give up, the episode ends);
+one with an ``episode()`` method (a context manager, e.g. ``training.agent.Agent``) runs each
+episode inside it.
 The score of a run is 100 x the mean total episode reward; partial credit counts.
 """
 from __future__ import annotations
@@ -9,6 +11,7 @@ import itertools
 import random
 import time
 import warnings
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -80,16 +83,17 @@ def run_episode(env: Environment, policy: Policy, task: str, seed: int, split: s
     seed_everything(seed)
     obs, info = env.reset(task, seed, split)
     record = EpisodeRecord(task, split, seed, infos=[info], observations=[obs] if keep_observations else [])
-    while not env.done:
-        action = policy(obs, info)
-        if action is None:
-            break
-        obs, reward, done, info = env.step(action)
-        record.actions.append(action)
-        record.rewards.append(reward)
-        record.infos.append(info)
-        if keep_observations:
-            record.observations.append(obs)
+    with getattr(policy, "episode", nullcontext)():
+        while not env.done:
+            action = policy(obs, info)
+            if action is None:
+                break
+            obs, reward, done, info = env.step(action)
+            record.actions.append(action)
+            record.rewards.append(reward)
+            record.infos.append(info)
+            if keep_observations:
+                record.observations.append(obs)
     return record
 
 

@@ -80,6 +80,11 @@ class Agent:
         action = maps_to_action(pick_map.cpu(), place_map.cpu(), obs.top_down.heightmap, obs.top_down.grid)
         return Decision(inputs, maps, pick_map.cpu(), place_map.cpu(), action)
 
+    def episode(self):
+        """Context for the steps of one episode (``sim.rollout.run_episode`` enters it): the extractor
+        encodes each crop once per episode (``RelevancyExtractor.episode``)."""
+        return self.extractor.episode()
+
     def __call__(self, obs, info: dict) -> Action:
         self.check_task(info["task"])
         return self.decide(obs, info["instruction"], info["task"]).action

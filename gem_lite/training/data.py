@@ -100,18 +100,19 @@ def examples_from_episodes(episodes: list[Episode], extractor, relevancy: bool =
     examples = []
     for episode in tqdm(episodes, desc="relevancy maps", disable=not progress):
         task = episode.meta["task"]
-        for t, (action, instruction) in enumerate(zip(episode.actions, episode.meta["instructions"])):
-            obs = episode.observation(t)
-            inputs, _ = observation_inputs(obs, instruction, task, extractor, relevancy, dense)
-            grid = obs.top_down.grid
-            pick_uv = np.array(grid.xy_to_pix(*action.pick.position[:2]))
-            seg = obs.top_down.segmentation
-            sample = TopDownSample(inputs["rgbd"], inputs["relevancy"], pick_uv,
-                                   np.array(grid.xy_to_pix(*action.place.position[:2])), float(action.pick.yaw),
-                                   float(wrap_angle(action.place.yaw - action.pick.yaw)),
-                                   torch.from_numpy(seg.astype(np.int64)), inputs.get("dense"),
-                                   pick_symmetry(episode, t, int(seg[tuple(pick_uv)])))
-            examples.append(Example(sample, inputs["text"], (task, episode.seed, t)))
+        with extractor.episode():  # each crop of the episode encoded once
+            for t, (action, instruction) in enumerate(zip(episode.actions, episode.meta["instructions"])):
+                obs = episode.observation(t)
+                inputs, _ = observation_inputs(obs, instruction, task, extractor, relevancy, dense)
+                grid = obs.top_down.grid
+                pick_uv = np.array(grid.xy_to_pix(*action.pick.position[:2]))
+                seg = obs.top_down.segmentation
+                sample = TopDownSample(inputs["rgbd"], inputs["relevancy"], pick_uv,
+                                       np.array(grid.xy_to_pix(*action.place.position[:2])), float(action.pick.yaw),
+                                       float(wrap_angle(action.place.yaw - action.pick.yaw)),
+                                       torch.from_numpy(seg.astype(np.int64)), inputs.get("dense"),
+                                       pick_symmetry(episode, t, int(seg[tuple(pick_uv)])))
+                examples.append(Example(sample, inputs["text"], (task, episode.seed, t)))
     return examples
 
 
