@@ -206,8 +206,8 @@ class RelevancyExtractor:
 
     @contextmanager
     def episode(self):
-        """Share crop embeddings among the observations of one episode: a crop met before in the block,
-        pixel for pixel, is not encoded again (``textual.CropCache``). An episode's observations repeat
+        """Share crop embeddings among the observations of one episode: inside the ``with``, a crop
+        already encoded, pixel for pixel, is not encoded again (``textual.CropCache``). An episode's observations repeat
         most crops (the table, what did not move): in a towers-of-hanoi-seq val episode the first has
         427 distinct crops and each later one 168-243 not met before. Scoped to an episode so that its
         maps never depend on the episodes a process ran before it (scores stay independent of
