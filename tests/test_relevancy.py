@@ -404,11 +404,21 @@ def test_tiny_sim_maps_within_an_episode_match_a_fresh_extractor(env):
     backend = _tiny_sim("tiny-sim-v3")
     record = run_episode(env, Oracle(env), "put-block-in-bowl-seen-colors", 1, "val", keep_observations=True)
     first, later = record.observations[0], record.observations[1]
-    ex = RelevancyExtractor(backend, RelevancyConfig())
-    with ex.episode():
-        ex.maps(first, "red block", "blue bowl")
-        within = ex.maps(later, "red block", "blue bowl").stack()
-    fresh = RelevancyExtractor(backend, RelevancyConfig()).maps(later, "red block", "blue bowl").stack()
+    encoded = []  # crops the image tower is asked for, per call
+    tower = backend.encode_images
+    backend.encode_images = lambda crops: encoded.append(len(crops)) or tower(crops)
+    try:
+        ex = RelevancyExtractor(backend, RelevancyConfig())
+        with ex.episode():
+            ex.maps(first, "red block", "blue bowl")
+            n_first = len(encoded)
+            within = ex.maps(later, "red block", "blue bowl").stack()
+        n_within = sum(encoded[n_first:])
+        del encoded[:]
+        fresh = RelevancyExtractor(backend, RelevancyConfig()).maps(later, "red block", "blue bowl").stack()
+    finally:
+        del backend.encode_images
+    assert 0 < n_within < sum(encoded)  # the later step reused the crops it shares with the first
     np.testing.assert_allclose(within, fresh, atol=1e-6)
     assert [np.argmax(m) for m in within] == [np.argmax(m) for m in fresh]
 
