@@ -266,6 +266,43 @@ def test_v4_scenes_hold_rope_heaps_and_rings_on_rods_and_earlier_recipes_none():
             assert o.position[:2] in rods and o.position[2] >= HANOI_TILE_HEIGHT  # on a rod, on the tile
 
 
+def test_tower_scenes_stack_smaller_disks_of_distinct_colours_on_a_sides_rod():
+    from gem_lite.sim.assets import RING_THICKNESS
+
+    ring, side = data.kind_index("ring"), data.kind_index("hanoi side")
+    cfg = replace(pretrain.V3.scenes, tower=1.0)
+    towers = 0
+    for i in range(100):
+        scene = data.random_scene(np.random.default_rng([0, i]), cfg)
+        for s in (o for o in scene if o.kind == side):
+            disks = [o for o in scene if o.variant.startswith("disk ") and o.position[:2] == s.position[:2]]
+            assert 1 <= len(disks) <= 3 and all(o.kind == ring for o in disks)  # tower 1.0: every side has one
+            assert [o.position[2] for o in disks] == [HANOI_TILE_HEIGHT + k * RING_THICKNESS for k in range(len(disks))]
+            sizes = [int(o.variant.split()[1]) for o in disks]
+            assert sizes == sorted(sizes, reverse=True) and len(set(sizes)) == len(sizes)  # smaller on larger
+            assert len({o.colour for o in disks}) == len(disks)
+            towers += 1
+    assert towers >= 10
+    assert not any(o.variant.startswith("disk ") for i in range(100)  # tower 0 (v3, v4): no towers
+                   for o in data.random_scene(np.random.default_rng([0, i]), pretrain.V4.scenes))
+
+
+def test_a_tower_renders_each_disk_as_a_rim_around_the_one_above():
+    from gem_lite.clip.pretrain.scenes import SceneRenderer
+    from gem_lite.sim.assets import RING_OUTER, RING_THICKNESS
+
+    side, ring = data.kind_index("hanoi side"), data.kind_index("ring")
+    scene = [data.SceneObject(side, "darker brown side", (0.5, 0.0, 0.0), 0.3, 1),
+             data.SceneObject(ring, "red", (0.5, 0.0, HANOI_TILE_HEIGHT), 0.0, 2, "disk 2"),
+             data.SceneObject(ring, "blue", (0.5, 0.0, HANOI_TILE_HEIGHT + RING_THICKNESS), 0.0, 3, "disk 0")]
+    with SceneRenderer(robot=False) as r:
+        obs, labels = r.render(scene)
+    seg, grid = obs.top_down.segmentation, obs.top_down.grid
+    rim = (RING_OUTER[0] + RING_OUTER[2]) / 2  # outside the small disk, on the large one
+    assert seg[grid.xy_to_pix(0.5 + rim, 0.0)] in labels[1].bodies
+    assert seg[grid.xy_to_pix(0.5 + 0.022, 0.0)] in labels[2].bodies  # the small disk covers the large one
+
+
 def test_a_ring_on_a_rod_renders_on_the_stand(tmp_path):
     from gem_lite.clip.pretrain.scenes import SceneRenderer
 

@@ -234,8 +234,12 @@ class SceneConfig(ConfigBase):
     ``ObjectKind.weight ** (1 - balance)``: 0 keeps the weights, 1 draws every kind equally often
     (more shapes and kit holes to learn from). rope_heap: chance a rope lies piled up, as at the
     start of align-rope, instead of along an arc. on_rod: chance a ring is threaded on the rod of a
-    Hanoi side already in the scene (stacked on the rings there), as in towers-of-hanoi-seq.
-    Both 0 before v4 (and then draw nothing, so the earlier recipes' scenes are unchanged).
+    Hanoi side already in the scene (stacked on the rings there), as in towers-of-hanoi-seq; rare in
+    practice, as few rings are drawn after a side (one ring on a rod in 200 of v4's scenes).
+    tower: chance a Hanoi side, as it is placed, gets a tower of 1-3 disks of distinct colours on its
+    rod, the larger below, as towers-of-hanoi-seq stacks them (a ring's crop then holds the rims of
+    the rings under it). All three 0 before v4 (and then draw nothing, so the earlier recipes' scenes
+    are unchanged).
     kind_weights: (kind name, weight) pairs that replace those kinds' ``ObjectKind.weight`` here
     (see ``kind_weights``); empty in every bundled recipe."""
 
@@ -246,6 +250,7 @@ class SceneConfig(ConfigBase):
     balance: float = 0.0
     rope_heap: float = 0.0
     on_rod: float = 0.0
+    tower: float = 0.0
     kind_weights: tuple[tuple[str, float], ...] = ()
 
 
@@ -277,6 +282,17 @@ def _on_rod(rng: np.random.Generator, placed: list[SceneObject]) -> tuple[float,
     if stacked >= 3:
         return None
     return s.position[0], s.position[1], HANOI_TILE_HEIGHT + stacked * RING_THICKNESS  # on the tile
+
+
+def _tower(rng: np.random.Generator, side: SceneObject) -> list[SceneObject]:
+    """1-3 disks of distinct colours threaded on ``side``'s rod, smaller on larger (``SceneConfig.tower``)."""
+    ring = kind_index("ring")
+    n = int(rng.integers(1, 4))
+    sizes = sorted(rng.choice(3, n, replace=False).tolist(), reverse=True)  # the largest at the bottom
+    labels = rng.choice(OBJECT_KINDS[ring].labels, n, replace=False)
+    x, y = side.position[:2]
+    return [SceneObject(ring, str(c), (x, y, HANOI_TILE_HEIGHT + i * RING_THICKNESS), float(rng.uniform(0, 2 * np.pi)),
+                        int(rng.integers(2 ** 31)), f"disk {k}") for i, (k, c) in enumerate(zip(sizes, labels))]
 
 
 def kind_weights(kinds: list[int], overrides: tuple[tuple[str, float], ...], balance: float) -> np.ndarray:
@@ -320,6 +336,8 @@ def random_scene(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> 
                    for o in placed if o.position[2] == 0.0):
                 placed.append(SceneObject(kind, label, (float(xy[0]), float(xy[1]), 0.0),
                                           float(rng.uniform(0, 2 * np.pi)), seed, variant))
+                if obj.name == "hanoi side" and cfg.tower and rng.random() < cfg.tower:
+                    placed += _tower(rng, placed[-1])
                 break
     return placed
 

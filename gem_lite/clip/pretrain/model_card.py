@@ -61,6 +61,8 @@ def _recipe_changes(cfg: dict) -> str:
         parts.append(f"with chance {scenes['rope_heap']:g} a rope lies piled up as align-rope starts")
     if scenes.get("on_rod"):
         parts.append(f"with chance {scenes['on_rod']:g} a ring is threaded on a Hanoi rod in the scene")
+    if scenes.get("tower"):
+        parts.append(f"with chance {scenes['tower']:g} a Hanoi side holds a tower of 1-3 disks")
     for where, sampler in (("scene", scenes), ("batch", batch)):
         if sampler.get("kind_weights"):
             named = ", ".join(f"{kind} {weight:g}" for kind, weight in sampler["kind_weights"])

@@ -5,7 +5,7 @@ Every builder has the same signature so ``ObjectKind`` can name it as data::
     builder(client, rgba, position, yaw, rng) -> tuple[int, ...]   # pybullet body ids
 
 A builder that lays its object out in more than one way also takes ``variant`` (a keyword the
-scene sampler sets, ``SceneObject.variant``): the rope's "heap", the ring's "on rod".
+scene sampler sets, ``SceneObject.variant``): the rope's "heap", the ring's "on rod" and "disk K".
 
 position: (x, y, z0) world metres, (x, y) the object's centre on the table and z0 the height of the
 surface it rests on (0 on the table; a block in a bowl rests a little higher); each builder adds its
@@ -49,7 +49,11 @@ def bowl(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> t
 
 def ring(client: int, rgba, position, yaw: float, rng: np.random.Generator, variant: str = "") -> tuple[int, ...]:
     """A Towers-of-Hanoi disk of one of the three sizes, or the kitting "ring" shape: both tasks
-    call it "the {colour} ring". variant "on rod": always a disk (it is threaded on a stand's rod)."""
+    call it "the {colour} ring". variant "on rod": always a disk (it is threaded on a stand's rod);
+    "disk K": disk K of ``assets.RING_OUTER`` (0 the smallest), on a rod in a Hanoi tower."""
+    if variant.startswith("disk "):
+        outer = assets.RING_OUTER[int(variant.split()[1])]
+        return (assets.add_ring(client, outer, rgba, _at(position, assets.RING_THICKNESS / 2), yaw),)
     if variant == "on rod" or rng.random() < 0.5:
         outer = float(rng.choice(assets.RING_OUTER))
         return (assets.add_ring(client, outer, rgba, _at(position, assets.RING_THICKNESS / 2), yaw),)
