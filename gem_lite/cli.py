@@ -362,6 +362,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"architecture and recipe (default {DEFAULT_BACKEND}, the bundled default: a ResNet at 48 px, "
                         "balanced kinds, lookalike negatives, two captions per crop, rotation / lighting; "
                         "tiny-sim-v4: the same with rope heaps and rings on Hanoi rods among the scenes; "
+                        "tiny-sim-v5: the same with rope heaps and Hanoi towers; "
                         "tiny-sim-v2: the same with a ViT; tiny-sim: the first bundled model)")
     p.add_argument("--seed", type=SEED, default=None, help=f"seed of scenes, init and batches (default {d.seed})")
     p.add_argument("--steps", type=int, default=None, help="optimiser steps (default: the preset's, "

@@ -52,7 +52,7 @@ def test_registry_has_the_required_models():
 
 
 def test_unknown_name_lists_the_valid_ones():
-    with pytest.raises(ValueError, match="valid names: tiny-sim, tiny-sim-v2, tiny-sim-v3, tiny-sim-v4, ViT-B-32/openai"):
+    with pytest.raises(ValueError, match="valid names: tiny-sim, tiny-sim-v2, tiny-sim-v3, tiny-sim-v4, tiny-sim-v5, ViT-B-32/openai"):
         load_backend("ViT-B-32")
 
 

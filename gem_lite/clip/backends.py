@@ -16,6 +16,7 @@ tiny-sim                    ``tiny-sim`` + ``assets/tiny_sim_clip.pt``  the firs
 tiny-sim-v2                 ``tiny-sim-v2`` + ``assets/tiny_sim_v2...`` ViT 48 px, v3's data recipe
 tiny-sim-v4                 ``tiny-sim-v4`` + ``assets/tiny_sim_v4...`` v3 + rope heaps, rings on rods:
                                                                         align-rope better, Hanoi worse
+tiny-sim-v5                 ``tiny-sim-v5`` + ``assets/tiny_sim_v5...`` v3 + rope heaps, Hanoi towers
 ViT-B-32/openai             ``ViT-B-32-quickgelu`` / ``openai``         the original CLIP; GEM-like crops
 ViT-B-16/laion2b_s34b_b88k  ``ViT-B-16`` / ``laion2b_s34b_b88k``        LERF's choice; finer patch grid
 RN50/openai                 ``RN50-quickgelu`` / ``openai``             CLIPort's frozen encoder (parity)
@@ -47,6 +48,7 @@ TINY_SIM_CHECKPOINT = ASSETS_DIR / "tiny_sim_clip.pt"
 TINY_SIM_V2_CHECKPOINT = ASSETS_DIR / "tiny_sim_v2_clip.pt"
 TINY_SIM_V3_CHECKPOINT = ASSETS_DIR / "tiny_sim_v3_clip.pt"
 TINY_SIM_V4_CHECKPOINT = ASSETS_DIR / "tiny_sim_v4_clip.pt"
+TINY_SIM_V5_CHECKPOINT = ASSETS_DIR / "tiny_sim_v5_clip.pt"
 
 
 class BackendUnavailableError(StateError):
@@ -97,6 +99,11 @@ BACKENDS: dict[str, BackendSpec] = {
         "tiny-sim v4: v3 with ropes piled up and rings on Hanoi rods among its scenes, trained by "
         "`gem-lite clip-pretrain --model tiny-sim-v4`",
         negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_V4_CHECKPOINT),
+    "tiny-sim-v5": BackendSpec(
+        "tiny-sim-v5", "tiny-sim-v5", None,
+        "tiny-sim v5: v3 with ropes piled up and Hanoi towers of 1-3 disks among its scenes, trained by "
+        "`gem-lite clip-pretrain --model tiny-sim-v5`",
+        negatives=("the table", "an empty table"), templates=("a {}", "the {}"), checkpoint=TINY_SIM_V5_CHECKPOINT),
     "ViT-B-32/openai": BackendSpec(
         "ViT-B-32/openai", "ViT-B-32-quickgelu", "openai",
         "OpenAI CLIP ViT-B/32 (QuickGELU as trained); ~600 MB, needs one online download"),

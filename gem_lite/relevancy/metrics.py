@@ -4,8 +4,9 @@ A map "hits" when its argmax cell lies on a body the phrase names (the top-down 
 the env's ``info['pick_bodies']`` / ``info['place_bodies']``). Where those bodies are outlines
 (``info['place_outline']``: separating-piles' zone squares, align-rope's square), the area they
 enclose counts too: the phrase "the blue square" names where the pile goes, not the 6 mm line.
-Likewise a pile (``info['pick_outline']``): "the pile of gray blocks" names the area its 50 loose
-blocks cover, so the gaps between them count.
+Likewise a pile or a ring (``info['pick_outline']``): "the pile of gray blocks" names the area its 50
+loose blocks cover, so the gaps between them count, and "the blue ring" its disk, hole included
+(a map that finds a Hanoi ring peaks on its centre, where the rod and the stand show).
 
 | function | notebook | what it measures |
 |---|---|---|

@@ -107,8 +107,12 @@ V4 = replace(V3, model="tiny-sim-v4", scenes=replace(V3.scenes, rope_heap=0.5, o
 (``benchmarks/clip_v2_pilots.md``): the rope piled up as align-rope starts (v3 had seen only laid-out
 arcs; its "rope" map was lower on the heap than on the bare table) and rings threaded on a Hanoi
 rod (v3 had seen rings only lying on the table)."""
+V5 = replace(V3, model="tiny-sim-v5", scenes=replace(V3.scenes, rope_heap=0.5, tower=1.0))
+"""tiny-sim v5: v3 with v4's rope heaps and, instead of v4's rings on rods (one in 200 scenes), every
+Hanoi side holding a tower of 1-3 disks: v3 read a blue disk on a yellow one as green, and the tower
+alone lifted Hanoi's pick map on val from 65 to 100 % (``benchmarks/clip_v2_pilots.md``)."""
 PRESETS: dict[str, PretrainConfig] = {tiny_clip.MODEL_NAME: PretrainConfig(), "tiny-sim-v2": V2, "tiny-sim-v3": V3,
-                                      "tiny-sim-v4": V4}
+                                      "tiny-sim-v4": V4, "tiny-sim-v5": V5}
 """``gem-lite clip-pretrain --model NAME`` starts from ``PRESETS[NAME]``; other flags override it."""
 
 

@@ -111,8 +111,8 @@ class Goal:
     target_bodies: bodies that make up the targets (e.g. the bowls), the ground truth of what the
     place phrase names. target_outline: those bodies are outlines (a zone's square line), so the
     place phrase names the area they enclose, not only the line (``relevancy.metrics``).
-    objects_outline: the objects are the loose parts of one thing the pick phrase names (a pile's
-    blocks), so the area they cover, their convex hull, is what it names, gaps included.
+    objects_outline: the pick phrase names the area the objects cover, their convex hull: the loose
+    parts of one thing (a pile's blocks, gaps included) or a ring (its hole, where the rod shows).
     instruction: the language goal shown while this goal is current.
     metric: "pose" (objects at targets) or "zone" (sample ``points`` inside ``zone``; the targets
     and matches then only guide the oracle). points: per object, (K, 3) in the object frame.

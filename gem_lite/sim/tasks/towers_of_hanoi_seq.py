@@ -66,6 +66,7 @@ class TowersOfHanoiSeq(Task):
             objects=(rings[ring],), symmetries=(0.0,), targets=(Target(tuple(rods[rod]), 0.0),),
             matches=np.ones((1, 1), dtype=bool),
             instruction=self.template.format(obj=colors[ring], loc=ROD_NAMES[rod]),
-            target_bodies=(stands[rod],), max_reward=1 / 7) for ring, rod in SOLUTION]
+            target_bodies=(stands[rod],), objects_outline=True,  # "the blue ring" names its hole too
+            max_reward=1 / 7) for ring, rod in SOLUTION]
         self.max_steps = 14
         self.colors = {"rings": colors}
