@@ -159,3 +159,18 @@ def test_a_gap_inside_a_pile_is_on_the_pick_target_only_for_a_pile(env, task, pi
     assert not argmax_on_target(_peak(seg.shape, u, v), seg, bodies, False)[1]  # control: the strict target
     far = np.argwhere(~metrics.enclosed_area(parts) & (seg != -1))[0]
     assert not argmax_on_target(_peak(seg.shape, *far), seg, bodies, outline)[1]
+
+
+def test_a_hanoi_rings_hole_is_on_its_pick_target_and_the_stand_beside_it_is_not(env):
+    obs, info = env.reset("towers-of-hanoi-seq-seen-colors", 1, "val")
+    (bodies, outline), _ = metrics.role_targets(info)
+    assert outline is True  # the phrase names the ring's disk
+    seg = obs.top_down.segmentation
+    ring = np.isin(seg, bodies)
+    u, v = np.round(np.argwhere(ring).mean(0)).astype(int)  # the ring's centre: its hole, the rod below
+    assert not ring[u, v] and seg[u, v] != -1
+    assert argmax_on_target(_peak(seg.shape, u, v), seg, bodies, outline)[1]
+    assert not argmax_on_target(_peak(seg.shape, u, v), seg, bodies, False)[1]  # control: the strict target
+    stand = np.argwhere(np.isin(seg, info["place_bodies"]) | (seg == seg[u, v]))
+    off = stand[np.hypot(*(stand - (u, v)).T) > 2 * np.ptp(np.argwhere(ring), axis=0).max()]
+    assert len(off) and not argmax_on_target(_peak(seg.shape, *off[0]), seg, bodies, outline)[1]
