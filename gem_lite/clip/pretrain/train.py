@@ -54,7 +54,8 @@ class PretrainConfig(ConfigBase):
     lr, warmup, weight_decay, betas: AdamW (decay on weight matrices only, never on the token
     table, so untouched token rows stay at their seeded init and need not be stored).
     n_scenes, n_eval_scenes: rendered training / held-out scenes. threads: torch CPU threads (1: on
-    the shared 2-core machine a second thread made steps 3-4x slower, waiting on the busy core).
+    a 2-core machine shared with other work a second thread made steps 3-4x slower, waiting on the
+    busy core; alone, two are faster, see ``V5``).
     table_seed: seed of the token table rows (see ``tiny_clip.base_token_table``).
     max_minutes: optional wall-clock safety cap; if hit, training stops early and the card says so.
     model: the architecture (``tiny_clip.model_names()``), also the backend name that loads it.
@@ -107,10 +108,12 @@ V4 = replace(V3, model="tiny-sim-v4", scenes=replace(V3.scenes, rope_heap=0.5, o
 (``benchmarks/clip_v2_pilots.md``): the rope piled up as align-rope starts (v3 had seen only laid-out
 arcs; its "rope" map was lower on the heap than on the bare table) and rings threaded on a Hanoi
 rod (v3 had seen rings only lying on the table)."""
-V5 = replace(V3, model="tiny-sim-v5", scenes=replace(V3.scenes, rope_heap=0.5, tower=1.0))
-"""tiny-sim v5: v3 with v4's rope heaps and, instead of v4's rings on rods (one in 200 scenes), every
-Hanoi side holding a tower of 1-3 disks: v3 read a blue disk on a yellow one as green, and the tower
-alone lifted Hanoi's pick map on val from 65 to 100 % (``benchmarks/clip_v2_pilots.md``)."""
+V5 = replace(V3, model="tiny-sim-v5", threads=2, scenes=replace(V3.scenes, rope_heap=0.5, tower=1.0))
+"""tiny-sim v5: v3 with v4's rope heaps and, instead of v4's rings on rods (3 of the 51 rings of its
+200 scenes), every Hanoi side holding a tower of 1-3 disks: v3 read a blue disk on a yellow one as
+green, and the tower alone lifted Hanoi's pick map on val from 65 to 100 %
+(``benchmarks/clip_v2_pilots.md``). Two torch threads: 0.79 s per step against 1.20 with one on an
+idle 2-core machine (the same file, session 18)."""
 PRESETS: dict[str, PretrainConfig] = {tiny_clip.MODEL_NAME: PretrainConfig(), "tiny-sim-v2": V2, "tiny-sim-v3": V3,
                                       "tiny-sim-v4": V4, "tiny-sim-v5": V5}
 """``gem-lite clip-pretrain --model NAME`` starts from ``PRESETS[NAME]``; other flags override it."""
