@@ -235,7 +235,7 @@ class SceneConfig(ConfigBase):
     (more shapes and kit holes to learn from). rope_heap: chance a rope lies piled up, as at the
     start of align-rope, instead of along an arc. on_rod: chance a ring is threaded on the rod of a
     Hanoi side already in the scene (stacked on the rings there), as in towers-of-hanoi-seq; rare in
-    practice, as few rings are drawn after a side (one ring on a rod in 200 of v4's scenes).
+    practice, as few rings are drawn after a side (3 of the 51 rings of v4's 200 training scenes).
     tower: chance a Hanoi side, as it is placed, gets a tower of 1-3 disks of distinct colours on its
     rod, the larger below, as towers-of-hanoi-seq stacks them (a ring's crop then holds the rims of
     the rings under it). All three 0 before v4 (and then draw nothing, so the earlier recipes' scenes
