@@ -238,8 +238,8 @@ class SceneConfig(ConfigBase):
     practice, as few rings are drawn after a side (3 of the 51 rings of v4's 200 training scenes).
     tower: chance a Hanoi side, as it is placed, gets a tower of 1-3 disks of distinct colours on its
     rod, the larger below, as towers-of-hanoi-seq stacks them (a ring's crop then holds the rims of
-    the rings under it). All three 0 before v4 (and then draw nothing, so the earlier recipes' scenes
-    are unchanged).
+    the rings under it). rope_heap and on_rod are 0 before v4, tower before v5; at 0 they draw
+    nothing, so the earlier recipes' scenes are unchanged.
     kind_weights: (kind name, weight) pairs that replace those kinds' ``ObjectKind.weight`` here
     (see ``kind_weights``); empty in every bundled recipe."""
 

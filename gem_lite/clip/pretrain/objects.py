@@ -53,11 +53,11 @@ def ring(client: int, rgba, position, yaw: float, rng: np.random.Generator, vari
     "disk K": disk K of ``assets.RING_OUTER`` (0 the smallest), on a rod in a Hanoi tower."""
     if variant.startswith("disk "):
         outer = assets.RING_OUTER[int(variant.split()[1])]
-        return (assets.add_ring(client, outer, rgba, _at(position, assets.RING_THICKNESS / 2), yaw),)
-    if variant == "on rod" or rng.random() < 0.5:
+    elif variant == "on rod" or rng.random() < 0.5:
         outer = float(rng.choice(assets.RING_OUTER))
-        return (assets.add_ring(client, outer, rgba, _at(position, assets.RING_THICKNESS / 2), yaw),)
-    return (shapes.add_shape(client, RING_SHAPE_ID, rgba, _at(position, shapes.SHAPE_HEIGHT / 2), yaw),)
+    else:
+        return (shapes.add_shape(client, RING_SHAPE_ID, rgba, _at(position, shapes.SHAPE_HEIGHT / 2), yaw),)
+    return (assets.add_ring(client, outer, rgba, _at(position, assets.RING_THICKNESS / 2), yaw),)
 
 
 def square(client: int, rgba, position, yaw: float, rng: np.random.Generator) -> tuple[int, ...]:
